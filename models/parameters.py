@@ -1,0 +1,197 @@
+"""Every geometric and material default of the joint models, in one place.
+
+Units: mm, N, MPa. Dimensions in the paper are arbitrary (its figures carry a
+0.35 mm scale bar next to rudiments of about a millimetre), so the defaults
+below are chosen to keep the whole joint well inside the paper's 10 mm
+synovial capsule through every pose of the motion; results are read relative
+to the initial size.
+
+Coordinates: z is the proximal rudiment's long axis, pointing away from the
+joint; x-z is the sagittal (midline) plane, +x anterior; the joint centre,
+the middle of the rest gap, is the origin. A 2D model is the sagittal section
+with (x, z) of 3D written as (x, y).
+
+Every dataclass checks itself on construction, so a bad value is reported
+with its key and allowed range before any Gmsh call.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+
+class ParameterError(ValueError):
+    """A parameter outside its allowed range; the message names both."""
+
+
+def _check(key: str, value, ok: bool, allowed: str) -> None:
+    if not ok:
+        raise ParameterError(f"{key} = {value!r} is out of range: allowed {allowed}")
+
+
+def _positive(key: str, value: float) -> None:
+    _check(key, value, isinstance(value, (int, float)) and math.isfinite(value) and value > 0, "> 0")
+
+
+@dataclass(frozen=True)
+class Material:
+    """Linear elastic, isotropic, homogeneous."""
+
+    E_MPa: float
+    nu: float
+
+    def __post_init__(self):
+        _positive("E_MPa", self.E_MPa)
+        _check("nu", self.nu, -1.0 < self.nu < 0.5, "(-1, 0.5)")
+
+    @property
+    def mu_MPa(self) -> float:
+        return self.E_MPa / (2 * (1 + self.nu))
+
+    @property
+    def lmbda_MPa(self) -> float:
+        return self.E_MPa * self.nu / ((1 + self.nu) * (1 - 2 * self.nu))
+
+
+CARTILAGE = Material(E_MPa=1.1, nu=0.49)  # embryonic mouse rib (Tanck et al. 2004)
+CAPSULE_TISSUE = Material(E_MPa=2.87e-4, nu=0.4)  # Roddy et al. 2011a; McCarty et al. 2011
+
+
+@dataclass(frozen=True)
+class Rudiment:
+    """A cylinder of `radius_mm` with a hemispherical articular end; `length_mm`
+    runs from the articular tip (apex) to the flat far end."""
+
+    radius_mm: float = 0.5
+    length_mm: float = 2.0
+
+    def __post_init__(self):
+        _positive("rudiment.radius_mm", self.radius_mm)
+        _check("rudiment.length_mm", self.length_mm,
+               isinstance(self.length_mm, (int, float)) and self.length_mm > self.radius_mm,
+               f"> rudiment.radius_mm = {self.radius_mm} (the hemispherical end)")
+
+
+@dataclass(frozen=True)
+class Plate:
+    """The flat proximal rudiment of the ball and socket (a bone such as the
+    pelvis or scapula): a disc of `radius_mm` and `thickness_mm`, its lower
+    face the articular surface."""
+
+    radius_mm: float = 1.25
+    thickness_mm: float = 0.5
+
+    def __post_init__(self):
+        _positive("plate.radius_mm", self.radius_mm)
+        _positive("plate.thickness_mm", self.thickness_mm)
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """The synovial capsule: a sphere of `diameter_mm` about the joint centre,
+    cut by the planes z = +-`truncation_mm` (fewer elements), with the
+    rudiments removed from it. Its size and shape never change."""
+
+    diameter_mm: float = 10.0
+    truncation_mm: float = 4.0
+
+    def __post_init__(self):
+        _positive("capsule.diameter_mm", self.diameter_mm)
+        _check("capsule.truncation_mm", self.truncation_mm,
+               isinstance(self.truncation_mm, (int, float)) and 0 < self.truncation_mm <= self.diameter_mm / 2,
+               f"(0, capsule.diameter_mm / 2 = {self.diameter_mm / 2}]")
+
+
+@dataclass(frozen=True)
+class MeshSize:
+    """One resolution parameter, `size_mm`: the element size at the articular
+    surfaces. The rest of each rudiment gets `far_ratio` times it, the capsule
+    grades from that up to `capsule_ratio` times it away from the rudiments."""
+
+    size_mm: float = 0.0625
+    far_ratio: float = 1.5
+    capsule_ratio: float = 16.0
+
+    # Named levels, from the tests' coarse meshes to production.
+    LEVELS = {"coarse": 0.15, "default": 0.0625, "fine": 0.03}
+
+    @classmethod
+    def level(cls, name: str) -> "MeshSize":
+        if name not in cls.LEVELS:
+            raise ParameterError(f"mesh.level = {name!r} is out of range: allowed {sorted(cls.LEVELS)}")
+        return cls(size_mm=cls.LEVELS[name])
+
+    def __post_init__(self):
+        _positive("mesh.size_mm", self.size_mm)
+        _check("mesh.far_ratio", self.far_ratio, self.far_ratio >= 1, ">= 1")
+        _check("mesh.capsule_ratio", self.capsule_ratio, self.capsule_ratio >= self.far_ratio,
+               f">= mesh.far_ratio = {self.far_ratio}")
+
+
+KINDS = ("hinge", "ball_and_socket", "paralysis")
+HINGE_ANGLE_LIMIT_DEG = 135.0  # beyond it the shafts, not the ends, would meet
+BALL_ANGLE_LIMIT_DEG = 80.0
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint configuration in one pose.
+
+    `sagittal_deg` rotates the distal rudiment in the sagittal (x-z) plane:
+    0 is aligned with the proximal rudiment, positive swings its shaft towards
+    -x (posterior), as in flexion. `frontal_deg` rotates it in the frontal
+    (y-z) plane (ball and socket only, 3D only). The distal hemisphere centre
+    stays on the proximal axis, as far from the proximal rudiment as leaves
+    exactly `gap_mm` between the bodies.
+    """
+
+    kind: str = "hinge"
+    dim: int = 3
+    rudiment: Rudiment = field(default_factory=Rudiment)
+    plate: Plate = field(default_factory=Plate)
+    gap_mm: float = 0.2
+    sagittal_deg: float = 45.0
+    frontal_deg: float = 0.0
+    capsule: Capsule | None = field(default_factory=Capsule)
+    mesh: MeshSize = field(default_factory=MeshSize)
+
+    def __post_init__(self):
+        _check("kind", self.kind, self.kind in KINDS, f"one of {KINDS}")
+        _check("dim", self.dim, self.dim in (2, 3), "2 or 3")
+        _check("gap_mm", self.gap_mm,
+               isinstance(self.gap_mm, (int, float)) and 0 < self.gap_mm <= self.rudiment.radius_mm,
+               f"(0, rudiment.radius_mm = {self.rudiment.radius_mm}]")
+        limit = BALL_ANGLE_LIMIT_DEG if self.kind == "ball_and_socket" else HINGE_ANGLE_LIMIT_DEG
+        _check("sagittal_deg", self.sagittal_deg, abs(self.sagittal_deg) <= limit, f"[-{limit}, {limit}]")
+        if self.kind == "ball_and_socket" and self.dim == 3:
+            _check("frontal_deg", self.frontal_deg, abs(self.frontal_deg) <= limit, f"[-{limit}, {limit}]")
+        else:
+            _check("frontal_deg", self.frontal_deg, self.frontal_deg == 0,
+                   "0 (only a 3D ball and socket moves in the frontal plane)")
+        _check("mesh.size_mm", self.mesh.size_mm, self.mesh.size_mm <= self.rudiment.radius_mm / 2,
+               f"(0, rudiment.radius_mm / 2 = {self.rudiment.radius_mm / 2}]")
+        if self.capsule is not None:
+            # Imported here: layout needs the parameters defined above.
+            from models.layout import check_contained
+
+            check_contained(self)
+
+    def replace(self, **changes) -> "Joint":
+        return dataclasses.replace(self, **changes)
+
+
+def hinge(dim: int = 3, angle_deg: float = 45.0, **kw) -> Joint:
+    """Two equal rudiments, the distal at `angle_deg` to the vertical proximal."""
+    return Joint(kind="hinge", dim=dim, sagittal_deg=angle_deg, **kw)
+
+
+def ball_and_socket(dim: int = 3, sagittal_deg: float = 0.0, frontal_deg: float = 0.0, **kw) -> Joint:
+    """A flat proximal plate opposite a distal rudiment with a hemispherical end."""
+    return Joint(kind="ball_and_socket", dim=dim, sagittal_deg=sagittal_deg, frontal_deg=frontal_deg, **kw)
+
+
+def paralysis(dim: int = 3, angle_deg: float = 0.0, **kw) -> Joint:
+    """The hinge pair, aligned (rigid paralysis); the 2D variant uses -60 degrees."""
+    return Joint(kind="paralysis", dim=dim, sagittal_deg=angle_deg, **kw)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import dolfinx
 import gmsh
+import numpy as np
 from mpi4py import MPI
 
 from models.geometry import build
@@ -23,6 +24,39 @@ class JointMesh:
     joint: Joint
 
 
+def _slab_partitioner(joint: Joint):
+    """Split every body into equal slabs along x, one per rank.
+
+    The default graph partitioner keeps each disconnected body whole, so one
+    rank would hold both rudiments (and all of the contact work) and the
+    other the capsule. Slabs across x give each rank an equal share of each
+    body and of the contact zone at the joint centre. Called on the Gmsh rank
+    after meshing; bodies share no nodes, so a cell's first node names its body.
+    """
+    x = dolfinx.io.gmshio.extract_geometry(gmsh.model)
+    node_body = np.zeros(len(x), dtype=np.int32)
+    for dim, tag in gmsh.model.getPhysicalGroups(joint.dim):
+        nodes, _ = gmsh.model.mesh.getNodesForPhysicalGroup(dim, tag)
+        node_body[nodes.astype(np.int64) - 1] = tag
+
+    def partition(comm, nparts, cell_types, cells):
+        vertices = np.asarray(cells[0]).reshape(-1, joint.dim + 1)
+        destination = np.zeros(len(vertices), dtype=np.int32)
+        centre_x = x[vertices, 0].mean(axis=1)
+        body = node_body[vertices[:, 0]]
+        for b in np.unique(body):
+            ours = np.flatnonzero(body == b)
+            ordered = ours[np.argsort(centre_x[ours], kind="stable")]
+            destination[ordered] = (np.arange(len(ordered)) * nparts) // len(ordered)
+        return dolfinx.graph.adjacencylist(destination)
+
+    return partition
+
+
+def _nothing_to_partition(comm, nparts, cell_types, cells):
+    return dolfinx.graph.adjacencylist(np.zeros(0, dtype=np.int32))
+
+
 def create_mesh(joint: Joint, comm: MPI.Comm = MPI.COMM_WORLD, rank: int = 0,
                 verbose: bool = False) -> JointMesh:
     """Mesh `joint` with Gmsh on `rank` and distribute it over `comm`."""
@@ -31,11 +65,14 @@ def create_mesh(joint: Joint, comm: MPI.Comm = MPI.COMM_WORLD, rank: int = 0,
         gmsh.initialize(interruptible=False)
     gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
     try:
+        partitioner = _nothing_to_partition
         if comm.rank == rank:
             gmsh.model.add(f"{joint.kind}-{joint.dim}d")
             build(joint)
             gmsh.model.mesh.generate(joint.dim)
-        mesh, cell_tags, facet_tags = dolfinx.io.gmshio.model_to_mesh(gmsh.model, comm, rank, gdim=joint.dim)[:3]
+            partitioner = _slab_partitioner(joint)
+        mesh, cell_tags, facet_tags = dolfinx.io.gmshio.model_to_mesh(
+            gmsh.model, comm, rank, gdim=joint.dim, partitioner=partitioner if comm.size > 1 else None)[:3]
         if comm.rank == rank:
             gmsh.model.remove()
     finally:

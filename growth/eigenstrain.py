@@ -1,0 +1,167 @@
+"""Growth as an isotropic eigenstrain on the reference configuration.
+
+    sigma = C : (eps(u) - eps_g I),   div sigma = 0,   sigma n = 0 on the boundary
+
+solved in an unconstrained volume (paper section 2.4): no support at all. The
+operator is then singular, its kernel the rigid motions of each body; the
+right-hand side is orthogonal to them (eps of a rigid motion is zero), so CG
+converges with the kernel attached to the matrix (MatSetNullSpace), and the
+rigid part of the solution is projected out afterwards. The same modes are
+GAMG's near-nullspace. Each grown body has its own modes, so bodies move
+independently; cells of other bodies (the capsule) are neither assembled nor
+free: their nodes are held at zero, which is exact because they do not grow
+and share no nodes with the rudiments.
+
+2D is plane strain with the out-of-plane strain equal to eps_g, i.e. the
+section thickens with the growth; then sigma = C2 : (eps(u) - eps_g I2) with the
+plane-strain C2, and uniform growth is stress-free as in 3D.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+import dolfinx
+import dolfinx.fem.petsc
+import ufl
+
+from growth.checks import check, check_positive
+from models.tags import Body
+
+
+@dataclass(frozen=True)
+class EigenstrainParameters:
+    """E_MPa, nu: cartilage elasticity (nu = 0.49 locks P1: degree 2 default).
+    degree: Lagrange degree of the displacement, >= 1.
+    rtol: relative residual tolerance of CG, in (0, 1).
+    max_iterations: CG iteration limit, >= 1.
+    """
+
+    E_MPa: float = 1.1
+    nu: float = 0.49
+    degree: int = 2
+    rtol: float = 1e-10
+    max_iterations: int = 1000
+
+    def __post_init__(self):
+        check_positive("E_MPa", self.E_MPa)
+        check("nu", self.nu, -1 < self.nu < 0.5, "(-1, 0.5)")
+        check("degree", self.degree, isinstance(self.degree, int) and self.degree >= 1, "integer >= 1")
+        check("rtol", self.rtol, 0 < self.rtol < 1, "(0, 1)")
+        check("max_iterations", self.max_iterations,
+              isinstance(self.max_iterations, int) and self.max_iterations >= 1, "integer >= 1")
+
+    @property
+    def mu_MPa(self) -> float:
+        return self.E_MPa / (2 * (1 + self.nu))
+
+    @property
+    def lmbda_MPa(self) -> float:
+        return self.E_MPa * self.nu / ((1 + self.nu) * (1 - 2 * self.nu))
+
+
+def stress(u, eps_g, params: EigenstrainParameters):
+    """sigma = C : (eps(u) - eps_g I) [MPa], UFL."""
+    e = ufl.sym(ufl.grad(u)) - eps_g * ufl.Identity(len(u))
+    return 2 * params.mu_MPa * e + params.lmbda_MPa * ufl.tr(e) * ufl.Identity(len(u))
+
+
+def rigid_body_modes(V: dolfinx.fem.FunctionSpace, cell_tags, bodies) -> list[dolfinx.fem.Function]:
+    """Orthonormal rigid motions of each body, each supported on that body's nodes."""
+    mesh = V.mesh
+    gdim = mesh.geometry.dim
+    x = V.tabulate_dof_coordinates()[:, :gdim]
+    n_owned = V.dofmap.index_map.size_local
+    mesh.topology.create_connectivity(cell_tags.dim, cell_tags.dim)
+    modes = []
+    for body in bodies:
+        dofs = dolfinx.fem.locate_dofs_topological(V, cell_tags.dim, cell_tags.find(body))
+        owned = dofs[dofs < n_owned]
+        # Rotations about the body's centroid keep the modes well conditioned.
+        count = mesh.comm.allreduce(len(owned), op=MPI.SUM)
+        check(f"nodes of body {int(body)}", count, count > 0, "> 0")
+        c = mesh.comm.allreduce(x[owned].sum(axis=0), op=MPI.SUM) / count
+        r = x[dofs] - c
+        zero = np.zeros(len(dofs))
+        fields = [np.tile(e, (len(dofs), 1)) for e in np.eye(gdim)]
+        if gdim == 2:
+            fields.append(np.column_stack([-r[:, 1], r[:, 0]]))
+        else:
+            fields += [np.column_stack([-r[:, 1], r[:, 0], zero]),
+                       np.column_stack([zero, -r[:, 2], r[:, 1]]),
+                       np.column_stack([r[:, 2], zero, -r[:, 0]])]
+        for field in fields:
+            m = dolfinx.fem.Function(V)
+            m.x.array.reshape(-1, gdim)[dofs] = field
+            modes.append(m)
+    dolfinx.la.orthonormalize([m.x for m in modes])
+    return modes
+
+
+class GrowthProblem:
+    """The growth displacement of the bodies for a given growth strain.
+
+    mesh, cell_tags: the joint mesh and its body tags; eps_g: the growth
+    strain, a scalar field (P1) that is read on the grown bodies only.
+    """
+
+    def __init__(self, mesh, cell_tags, eps_g, bodies=(Body.PROXIMAL, Body.DISTAL),
+                 params: EigenstrainParameters = EigenstrainParameters(), prefix="growth_"):
+        gdim, tdim = mesh.geometry.dim, mesh.topology.dim
+        self.V = dolfinx.fem.functionspace(mesh, ("Lagrange", params.degree, (gdim,)))
+        self.u = dolfinx.fem.Function(self.V, name="growth_displacement")
+        grown = tuple(int(b) for b in bodies)
+        mesh.topology.create_connectivity(tdim, tdim)  # locate_dofs_topological on cells needs it
+
+        dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)(grown)
+        u, v = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
+        eps = ufl.sym(ufl.grad(v))
+        F = ufl.inner(stress(u, eps_g, params), eps) * dx
+        a, L = dolfinx.fem.form(ufl.lhs(F)), dolfinx.fem.form(ufl.rhs(F))
+
+        # Nodes of the other bodies are held at zero; they must share none with the grown ones.
+        n_cells = mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts
+        in_grown = np.isin(np.arange(n_cells), np.concatenate([cell_tags.find(b) for b in grown]))
+        other = dolfinx.fem.locate_dofs_topological(self.V, tdim, np.flatnonzero(~in_grown))
+        mine = dolfinx.fem.locate_dofs_topological(self.V, tdim, np.flatnonzero(in_grown))
+        shared = mesh.comm.allreduce(np.intersect1d(other, mine).size, op=MPI.SUM)
+        check("nodes shared by grown and other bodies", shared, shared == 0, "0")
+        bcs = [dolfinx.fem.dirichletbc(np.zeros(gdim), other, self.V)]
+
+        self.A = dolfinx.fem.petsc.assemble_matrix(a, bcs=bcs)
+        self.A.assemble()
+        self.b = dolfinx.fem.petsc.assemble_vector(L)
+        dolfinx.fem.petsc.apply_lifting(self.b, [a], [bcs])
+        self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        dolfinx.fem.petsc.set_bc(self.b, bcs)
+
+        self._modes = rigid_body_modes(self.V, cell_tags, grown)
+        self.nullspace = PETSc.NullSpace().create(vectors=[m.x.petsc_vec for m in self._modes],
+                                                  comm=mesh.comm)
+        self.A.setNullSpace(self.nullspace)
+        self.A.setNearNullSpace(self.nullspace)
+        # Exactly orthogonal in exact arithmetic; this removes the round-off.
+        self.nullspace.remove(self.b)
+
+        self.ksp = PETSc.KSP().create(mesh.comm)
+        self.ksp.setOptionsPrefix(prefix)
+        self.ksp.setOperators(self.A)
+        opts = PETSc.Options()
+        opts[f"{prefix}ksp_type"] = "cg"
+        opts[f"{prefix}ksp_rtol"] = params.rtol
+        opts[f"{prefix}ksp_max_it"] = params.max_iterations
+        opts[f"{prefix}pc_type"] = "gamg"
+        # The coarsest level keeps the kernel: a shifted factorisation instead of a zero pivot.
+        opts[f"{prefix}mg_coarse_sub_pc_factor_shift_type"] = "nonzero"
+        self.ksp.setFromOptions()
+
+    def solve(self) -> dolfinx.fem.Function:
+        """The growth displacement [mm], with no rigid part (Euclidean dof inner product)."""
+        self.ksp.solve(self.b, self.u.x.petsc_vec)
+        reason = self.ksp.getConvergedReason()
+        check("growth solver converged reason", reason, reason > 0, "> 0 (PETSc KSPConvergedReason)")
+        self.nullspace.remove(self.u.x.petsc_vec)
+        self.u.x.scatter_forward()
+        return self.u

@@ -1,0 +1,94 @@
+"""Growth rate per node (Giorgi et al. 2014, eqs. 1-4).
+
+    eps_b = Cd                                   biological
+    eps_m = +w Cd mean_i sigma_h,i   static      compression inhibits growth
+    eps_m = -w Cd mean_i sigma_h,i   dynamic     compression promotes growth
+    eps_g = (eps_b + eps_m) dt
+
+sigma_h = tr(sigma)/3 in MPa with tension positive, one P1 function per load
+pose of the step; the mean runs over the poses. All fields are P1 functions on
+the same space, so the law is a per-node operation on their arrays (ghosts
+included, hence consistent without communication).
+"""
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from mpi4py import MPI
+
+import dolfinx
+import ufl
+
+from growth.checks import check, check_positive
+
+
+class Phase(str, Enum):
+    STATIC = "static"  # pre-cavitation: one pose held
+    DYNAMIC = "dynamic"  # post-cavitation: the poses of a movement
+
+
+SIGN = {Phase.STATIC: 1.0, Phase.DYNAMIC: -1.0}
+
+
+@dataclass(frozen=True)
+class GrowthLawParameters:
+    """weight_per_MPa: mechanobiological weight w [1/MPa], >= 0; 0 = biological only.
+    dt_steps: growth time of one step [steps], > 0.
+    """
+
+    weight_per_MPa: float = 1.0
+    dt_steps: float = 1.0
+
+    def __post_init__(self):
+        w = self.weight_per_MPa
+        check("weight_per_MPa", w, isinstance(w, (int, float)) and np.isfinite(w) and w >= 0,
+              "finite and >= 0")
+        check_positive("dt_steps", self.dt_steps)
+
+
+@dataclass(frozen=True)
+class GrowthRates:
+    """P1 fields of one step: rates [1/step] and the growth strain [-]."""
+
+    biological: dolfinx.fem.Function
+    mechanical: dolfinx.fem.Function
+    strain: dolfinx.fem.Function
+
+
+def growth_rates(cd: dolfinx.fem.Function, sigma_h, phase: Phase,
+                 params: GrowthLawParameters) -> GrowthRates:
+    """The rates and growth strain at every node, from the density cd and the
+    hydrostatic stresses sigma_h (a list over the step's poses; an empty list
+    means an unloaded step, eps_m = 0)."""
+    phase = Phase(phase)
+    V = cd.function_space
+    for i, s in enumerate(sigma_h):
+        check(f"sigma_h[{i}] space", s.function_space, s.function_space == V, "the space of cd")
+    mean_sigma = np.mean([s.x.array for s in sigma_h], axis=0) if sigma_h else 0.0
+
+    eps_b, eps_m, eps_g = (dolfinx.fem.Function(V, name=n) for n in
+                           ("biological_rate", "mechanical_rate", "growth_strain"))
+    eps_b.x.array[:] = cd.x.array
+    eps_m.x.array[:] = SIGN[phase] * params.weight_per_MPa * cd.x.array * mean_sigma
+    eps_g.x.array[:] = (eps_b.x.array + eps_m.x.array) * params.dt_steps
+    return GrowthRates(eps_b, eps_m, eps_g)
+
+
+def biological_share(rates: GrowthRates, cell_tags, body: int) -> float:
+    """Biological share of the growth of one rudiment:
+
+        int_body |eps_b| dx / int_body (|eps_b| + |eps_m|) dx,
+
+    in [0, 1]; absolute values so that an inhibiting (negative) mechanical
+    rate counts as mechanical influence instead of cancelling biological
+    growth. The paper keeps this at 0.75-0.85 (Germiller and Goldstein 1997).
+    """
+    mesh = rates.biological.function_space.mesh
+    dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)
+    b, m = (abs(f) * dx(int(body)) for f in (rates.biological, rates.mechanical))
+    comm = mesh.comm
+    bio, mech = (comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(f)), op=MPI.SUM)
+                 for f in (b, m))
+    check("biological + mechanical growth of body", bio + mech, bio + mech > 0, "> 0")
+    return bio / (bio + mech)

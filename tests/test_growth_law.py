@@ -1,0 +1,80 @@
+"""Growth law: signs of the mechanical rate, the mean over poses, the biological share."""
+
+import numpy as np
+import pytest
+
+import dolfinx
+
+from growth.law import GrowthLawParameters, Phase, biological_share, growth_rates
+from test_growth_meshes import blocks
+
+CD = 0.01  # a uniform density [1/step]
+
+
+@pytest.fixture
+def fields(comm):
+    mesh, tags = blocks(comm, 2, n=4)
+    V = dolfinx.fem.functionspace(mesh, ("Lagrange", 1))
+    cd = dolfinx.fem.Function(V)
+    cd.x.array[:] = CD
+
+    def uniform(value):
+        f = dolfinx.fem.Function(V)
+        f.x.array[:] = value
+        return f
+
+    return tags, cd, uniform
+
+
+@pytest.mark.parametrize("phase, grows", [(Phase.STATIC, "less"), (Phase.DYNAMIC, "more")])
+def test_compression_inhibits_static_and_promotes_dynamic_growth(fields, phase, grows):
+    tags, cd, uniform = fields
+    sigma = -0.2  # MPa, compressive
+    rates = growth_rates(cd, [uniform(sigma)], phase, GrowthLawParameters(weight_per_MPa=0.5))
+    sign = 1 if phase == Phase.STATIC else -1
+    assert np.allclose(rates.biological.x.array, CD)
+    assert np.allclose(rates.mechanical.x.array, sign * 0.5 * CD * sigma, rtol=1e-14)
+    growth = rates.strain.x.array
+    assert np.all(growth < CD) if grows == "less" else np.all(growth > CD)
+
+
+def test_mechanical_rate_is_the_mean_over_poses(fields):
+    tags, cd, uniform = fields
+    poses = [uniform(s) for s in (-0.3, 0.1, -0.1)]
+    rates = growth_rates(cd, poses, "dynamic", GrowthLawParameters(dt_steps=2.0))
+    assert np.allclose(rates.mechanical.x.array, -CD * (-0.1), rtol=1e-13)
+    assert np.allclose(rates.strain.x.array, 2.0 * (CD + CD * 0.1), rtol=1e-13)
+
+
+def test_unloaded_step_is_biological_only(fields):
+    tags, cd, uniform = fields
+    rates = growth_rates(cd, [], Phase.STATIC, GrowthLawParameters())
+    assert np.all(rates.mechanical.x.array == 0)
+    assert biological_share(rates, tags, 1) == 1.0
+
+
+@pytest.mark.parametrize("body", [1, 2])
+def test_biological_share_per_rudiment(fields, body):
+    """Share = |Cd| / (|Cd| + w |Cd sigma|) = 1 / (1 + w |sigma|) for uniform fields,
+    on each rudiment with its own stress."""
+    tags, cd, uniform = fields
+    sigma = uniform(0.0)
+    V = sigma.function_space
+    on_distal = dolfinx.fem.locate_dofs_topological(V, 2, tags.find(2))
+    sigma.x.array[:] = -0.25
+    sigma.x.array[on_distal] = 1.0
+    rates = growth_rates(cd, [sigma], Phase.STATIC, GrowthLawParameters(weight_per_MPa=1.0))
+    expected = {1: 1 / 1.25, 2: 1 / 2.0}[body]
+    assert biological_share(rates, tags, body) == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("key, value", [("weight_per_MPa", -1.0), ("dt_steps", 0.0)])
+def test_bad_parameters_are_named(key, value):
+    with pytest.raises(ValueError, match=f"{key} = {value!r}"):
+        GrowthLawParameters(**{key: value})
+
+
+def test_unknown_phase_is_refused(fields):
+    tags, cd, uniform = fields
+    with pytest.raises(ValueError, match="'paused'"):
+        growth_rates(cd, [], "paused", GrowthLawParameters())

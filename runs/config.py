@@ -1,0 +1,249 @@
+"""One simulation, read from one TOML file and checked before any mesh is built.
+
+A movement pattern is data: a table of named poses and a list of phases, each
+phase a number of steps of one kind (static, dynamic or biological) over some
+of the poses. Reduced, asymmetric or absent movement needs a new file, not
+new code. Every error names the key, its value and the allowed range.
+
+    name = "hinge-3d"
+    [geometry]              # models.Joint, at the starting pose
+    kind = "hinge"
+    dim = 3
+    capsule = true          # or false, or { diameter_mm = 10.0, truncation_mm = 4.0 }
+    mesh = "default"        # a level (coarse, default, fine) or { size_mm = 0.05 }
+    start_pose = "45"
+    [poses]
+    45 = { sagittal_deg = 45.0 }
+    [[phases]]
+    kind = "static"
+    steps = 2
+    poses = ["45"]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+import tomllib
+from dataclasses import dataclass, field
+
+import models
+from models.parameters import ParameterError
+
+
+class ConfigError(ValueError):
+    """A configuration value outside its allowed range; the message names both."""
+
+
+def _fail(key: str, value, allowed: str):
+    raise ConfigError(f"{key} = {value!r} is out of range: allowed {allowed}")
+
+
+def _number(key: str, value, low=-math.inf, high=math.inf, low_open=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        _fail(key, value, "a finite number")
+    if value < low or value > high or (low_open and value == low):
+        _fail(key, value, f"{'(' if low_open else '['}{low}, {high}]")
+    return float(value)
+
+
+def _choice(key: str, value, allowed):
+    if value not in allowed:
+        _fail(key, value, f"one of {list(allowed)}")
+    return value
+
+
+def _only(key: str, table: dict, allowed) -> None:
+    if not isinstance(table, dict):
+        _fail(key, table, "a table")
+    for k in table:
+        if k not in allowed:
+            _fail(f"{key}.{k}" if key else k, table[k], f"a known key: one of {sorted(allowed)}")
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Distal rudiment orientation (models.Joint angles), degrees."""
+
+    sagittal_deg: float = 0.0
+    frontal_deg: float = 0.0
+
+
+PHASE_KINDS = ("static", "dynamic", "biological")
+
+
+@dataclass(frozen=True)
+class Phase:
+    """`steps` growth steps; static: one pose held (compression inhibits growth);
+    dynamic: the mean over `poses` (compression promotes it); biological: no load."""
+
+    kind: str
+    steps: int
+    poses: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Growth:
+    """density: "cubic" (the paper's polynomial) or "linear" (its fit);
+    weight_per_MPa: the mechanobiological weight w; xi_one_at: "joint" puts
+    xi = 1 (highest density) at the articular end, "far" at the other."""
+
+    density: str = "cubic"
+    weight_per_MPa: float = 1.0
+    xi_one_at: str = "joint"
+
+
+@dataclass(frozen=True)
+class Loading:
+    """indentation_mm: displacement of the distal loaded end past first touch,
+    along the distal rudiment's axis towards the proximal rudiment."""
+
+    indentation_mm: float = 0.010
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    name: str
+    joint: models.Joint  # at the starting pose
+    start_pose: str
+    poses: dict[str, Pose]
+    phases: tuple[Phase, ...]
+    growth: Growth = field(default_factory=Growth)
+    loading: Loading = field(default_factory=Loading)
+    description: str = ""
+    source: pathlib.Path | None = None
+
+    @property
+    def steps(self) -> int:
+        return sum(p.steps for p in self.phases)
+
+    def phase_of_step(self, step: int) -> Phase:
+        """The phase of growth step `step` (1-based)."""
+        for phase in self.phases:
+            if step <= phase.steps:
+                return phase
+            step -= phase.steps
+        raise IndexError(f"step beyond the {self.steps} steps of {self.name}")
+
+    def joint_at(self, pose: str) -> models.Joint:
+        p = self.poses[pose]
+        return self.joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg)
+
+
+def _mesh(value) -> models.MeshSize:
+    if isinstance(value, str):
+        _choice("geometry.mesh", value, sorted(models.MeshSize.LEVELS))
+        return models.MeshSize.level(value)
+    _only("geometry.mesh", value, {f.name for f in dataclasses.fields(models.MeshSize)})
+    return models.MeshSize(**value)
+
+
+def _capsule(value) -> models.Capsule | None:
+    if isinstance(value, bool):
+        return models.Capsule() if value else None
+    _only("geometry.capsule", value, {f.name for f in dataclasses.fields(models.Capsule)})
+    return models.Capsule(**value)
+
+
+def _joint(table: dict, pose: Pose) -> models.Joint:
+    kw = {k: table[k] for k in ("kind", "dim", "gap_mm") if k in table}
+    if "rudiment" in table:
+        _only("geometry.rudiment", table["rudiment"], {"radius_mm", "length_mm"})
+        kw["rudiment"] = models.Rudiment(**table["rudiment"])
+    if "plate" in table:
+        _only("geometry.plate", table["plate"], {"radius_mm", "thickness_mm"})
+        kw["plate"] = models.Plate(**table["plate"])
+    kw["capsule"] = _capsule(table.get("capsule", True))
+    kw["mesh"] = _mesh(table.get("mesh", "default"))
+    return models.Joint(sagittal_deg=pose.sagittal_deg, frontal_deg=pose.frontal_deg, **kw)
+
+
+def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
+    """Check a configuration table and build the RunConfig, or raise ConfigError."""
+    _only("", data, {"name", "description", "geometry", "poses", "phases", "growth", "loading"})
+    name = data.get("name") or (source.stem if source else None)
+    if not isinstance(name, str) or not name or "/" in name:
+        _fail("name", name, "a non-empty string without '/'")
+
+    poses_table = data.get("poses", {})
+    if not isinstance(poses_table, dict):
+        _fail("poses", poses_table, "a table of named poses")
+    poses = {}
+    for pose_name, p in poses_table.items():
+        _only(f"poses.{pose_name}", p, {"sagittal_deg", "frontal_deg"})
+        poses[str(pose_name)] = Pose(**{k: _number(f"poses.{pose_name}.{k}", v) for k, v in p.items()})
+
+    phases_list = data.get("phases")
+    if not isinstance(phases_list, list) or not phases_list:
+        _fail("phases", phases_list, "a non-empty list of [[phases]] tables")
+    phases = []
+    for i, ph in enumerate(phases_list):
+        key = f"phases[{i}]"
+        _only(key, ph, {"kind", "steps", "poses"})
+        kind = _choice(f"{key}.kind", ph.get("kind"), PHASE_KINDS)
+        steps = ph.get("steps")
+        if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 1000:
+            _fail(f"{key}.steps", steps, "a whole number in [1, 1000]")
+        names = ph.get("poses", [])
+        if not isinstance(names, list) or any(n not in poses for n in names):
+            _fail(f"{key}.poses", names, f"a list of names from [poses]: {sorted(poses)}")
+        needed = {"static": (1, 1), "dynamic": (1, 100), "biological": (0, 0)}[kind]
+        if not needed[0] <= len(names) <= needed[1]:
+            _fail(f"{key}.poses", names, f"{needed[0]} to {needed[1]} poses for a {kind} phase")
+        phases.append(Phase(kind, steps, tuple(names)))
+
+    geometry = data.get("geometry")
+    _only("geometry", geometry, {"kind", "dim", "capsule", "mesh", "gap_mm", "rudiment", "plate", "start_pose"})
+    if not poses:
+        poses["rest"] = Pose()
+    first_loaded = next((p.poses[0] for p in phases if p.poses), next(iter(poses)))
+    start = geometry.get("start_pose", first_loaded)
+    if start not in poses:
+        _fail("geometry.start_pose", start, f"a name from [poses]: {sorted(poses)}")
+
+    def rekey(prefix, error):
+        raise ConfigError(f"{prefix}{error}") from error
+
+    try:
+        joint = _joint(geometry, poses[start])
+    except ParameterError as error:
+        rekey("geometry.", error)
+    for pose_name, p in poses.items():
+        try:
+            joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg)
+        except ParameterError as error:
+            rekey(f"poses.{pose_name}.", error)
+
+    growth_table = data.get("growth", {})
+    _only("growth", growth_table, {f.name for f in dataclasses.fields(Growth)})
+    growth = Growth(
+        density=_choice("growth.density", growth_table.get("density", "cubic"), ("cubic", "linear")),
+        weight_per_MPa=_number("growth.weight_per_MPa", growth_table.get("weight_per_MPa", 1.0), 0.0),
+        xi_one_at=_choice("growth.xi_one_at", growth_table.get("xi_one_at", "joint"), ("joint", "far")))
+    loading_table = data.get("loading", {})
+    _only("loading", loading_table, {"indentation_mm"})
+    loading = Loading(_number("loading.indentation_mm", loading_table.get("indentation_mm", 0.010),
+                              0.0, joint.gap_mm, low_open=True))
+    return RunConfig(name=name, joint=joint, start_pose=start, poses=poses, phases=tuple(phases),
+                     growth=growth, loading=loading, description=str(data.get("description", "")),
+                     source=source)
+
+
+RUNS_FOLDER = pathlib.Path(__file__).parent
+
+
+def load(name_or_path: str | pathlib.Path) -> RunConfig:
+    """A configuration by path, or by name from runs/ (e.g. "hinge-3d")."""
+    path = pathlib.Path(name_or_path)
+    if not path.suffix:
+        path = RUNS_FOLDER / f"{path}.toml"
+    if not path.is_file():
+        known = sorted(p.stem for p in RUNS_FOLDER.glob("*.toml"))
+        raise ConfigError(f"configuration {str(name_or_path)!r} not found: allowed a path or one of {known}")
+    with open(path, "rb") as f:
+        try:
+            data = tomllib.load(f)
+        except tomllib.TOMLDecodeError as error:
+            raise ConfigError(f"{path}: not valid TOML: {error}") from error
+    return parse(data, path)

@@ -1,0 +1,97 @@
+"""Run configurations: every shipped file loads; bad values name key, value and range."""
+
+import copy
+import pathlib
+import re
+import tomllib
+
+import pytest
+
+from runs import config
+from runs.config import ConfigError
+
+SHIPPED = sorted(p.stem for p in config.RUNS_FOLDER.glob("*.toml"))
+
+
+def test_every_paper_simulation_is_shipped():
+    for kind in ("hinge", "ball_and_socket", "paralysis", "biological"):
+        for dim in (2, 3):
+            assert f"{kind}-{dim}d" in SHIPPED
+    assert "paralysis-2d-minus60" in SHIPPED
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_configurations_load(name):
+    c = config.load(name)
+    assert c.name == name
+    assert c.steps == 10
+    assert c.joint.dim == int(name.split("-")[1][0])
+
+
+def test_movement_patterns_follow_the_paper():
+    hinge = config.load("hinge-3d")
+    assert [(p.kind, p.steps) for p in hinge.phases] == [("static", 2), ("dynamic", 8)]
+    assert [hinge.poses[n].sagittal_deg for n in hinge.phases[1].poses] == [45.0, 90.0, 120.0]
+    ball = config.load("ball_and_socket-3d")
+    angles = sorted((ball.poses[n].sagittal_deg, ball.poses[n].frontal_deg) for n in ball.phases[1].poses)
+    assert angles == [(-40, 0), (0, -40), (0, 0), (0, 40), (40, 0)]
+    assert [p.kind for p in config.load("paralysis-3d").phases] == ["static"]
+    assert config.load("paralysis-2d-minus60").joint.sagittal_deg == -60.0
+    assert [p.kind for p in config.load("biological-2d").phases] == ["biological"]
+    assert hinge.phase_of_step(2).kind == "static" and hinge.phase_of_step(3).kind == "dynamic"
+
+
+def base():
+    with open(config.RUNS_FOLDER / "hinge-2d.toml", "rb") as f:
+        return tomllib.load(f)
+
+
+def edit(path, value):
+    data = copy.deepcopy(base())
+    *parents, last = path
+    node = data
+    for p in parents:
+        node = node[p]
+    node[last] = value
+    return data
+
+
+@pytest.mark.parametrize("path, value, key", [
+    (("geometry", "kind"), "knee", "geometry.kind"),
+    (("geometry", "dim"), 4, "geometry.dim"),
+    (("geometry", "gap_mm"), -0.1, "geometry.gap_mm"),
+    (("geometry", "rudiment"), {"radius_mm": 0.0}, "geometry.rudiment.radius_mm"),
+    (("geometry", "mesh"), "medium", "geometry.mesh"),
+    (("geometry", "mesh"), {"size_mm": -1.0}, "geometry.mesh.size_mm"),
+    (("geometry", "capsule"), {"diameter_mm": 2.0, "truncation_mm": 1.0}, "geometry.capsule.diameter_mm"),
+    (("geometry", "start_pose"), "30", "geometry.start_pose"),
+    (("geometry", "colour"), "red", "geometry.colour"),
+    (("poses", "120"), {"sagittal_deg": 170.0}, "poses.120.sagittal_deg"),
+    (("poses", "90"), {"sagittal_deg": "ninety"}, "poses.90.sagittal_deg"),
+    (("phases",), [], "phases"),
+    (("phases", 0, "kind"), "isometric", "phases[0].kind"),
+    (("phases", 0, "steps"), 0, "phases[0].steps"),
+    (("phases", 0, "steps"), 2.5, "phases[0].steps"),
+    (("phases", 0, "poses"), ["45", "90"], "phases[0].poses"),
+    (("phases", 1, "poses"), ["45", "60"], "phases[1].poses"),
+    (("growth",), {"density": "quadratic"}, "growth.density"),
+    (("growth",), {"weight_per_MPa": -1.0}, "growth.weight_per_MPa"),
+    (("growth",), {"xi_one_at": "middle"}, "growth.xi_one_at"),
+    (("loading",), {"indentation_mm": 0.0}, "loading.indentation_mm"),
+    (("loading",), {"indentation_mm": 0.5}, "loading.indentation_mm"),
+])
+def test_bad_values_name_key_value_and_range(path, value, key):
+    with pytest.raises(ConfigError, match=rf"^{re.escape(key)} = .* allowed "):
+        config.parse(edit(path, value))
+
+
+def test_unknown_name_lists_the_shipped_ones():
+    with pytest.raises(ConfigError, match="hinge-3d"):
+        config.load("no-such-run")
+
+
+def test_invalid_toml_is_reported(tmp_path: pathlib.Path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        config.load(bad)

@@ -1,0 +1,280 @@
+"""Frictionless two-body contact: coupling assembly and the active-set loop.
+
+Per paired slave quadrature point q the linearised gap is
+g_q(u) = g0_q + N_q . u, N_q = [phi_slave n, -phi_master n] on the dofs of
+both facets. The contact pressure is p_q = max(0, lambda_q - eps_q g_q): a
+penalty with augmented-Lagrangian (Uzawa) multipliers lambda, so that the
+penetration shrinks with the updates instead of with a larger, worse
+conditioned eps. With the active set fixed the problem is linear:
+
+    (K + sum_q w_q eps_q N_q^T N_q) u = sum_q w_q (lambda_q - eps_q g0_q) N_q^T.
+
+dolfinx has no form for the coupling, so it is added to the assembled PETSc
+matrix with global dof numbers. The union of the elastic sparsity and the
+coupling of every candidate pair is built once per pairing; each active-set
+iteration then only adds values into allocated entries.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from dolfinx import fem
+from dolfinx.fem import petsc
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from solvers import linear, pairing
+from solvers.elasticity import Elasticity, dirichlet, displacement_space, rigid_body_modes
+from solvers.stress import HydrostaticStress
+
+
+class ActiveSetError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class ContactParameters:
+    penalty_factor: float = 30.0  # eps = penalty_factor * E / h_slave_facet
+    augmented_lagrangian: bool = True
+    penetration_rtol: float = 2e-3  # allowed penetration / |applied displacement|
+    max_active_set_iterations: int = 30
+    # Points at the rim of the contact zone, with pressure ~ 0, may flip state forever;
+    # the set counts as settled when at most this fraction of the active points change.
+    active_set_tolerance: float = 0.01
+    # Rebuild the preconditioner only when more than this fraction of points changed state.
+    preconditioner_rebuild_fraction: float = 0.05
+    quadrature_degree: int = 4
+    search_radius_mm: float = 0.3  # slave points farther than this from the master never pair
+    displacement_degree: int = 2
+    # The first active set: where the gap is closed once the loaded body has moved rigidly by
+    # this fraction of the load. 1/2 gives the exact Hertz radius, sqrt(R delta).
+    initial_overlap_fraction: float = 0.5
+
+    def __post_init__(self):
+        checks = {
+            "penalty_factor": (self.penalty_factor > 0, "> 0"),
+            "penetration_rtol": (0 < self.penetration_rtol < 1, "in (0, 1)"),
+            "max_active_set_iterations": (self.max_active_set_iterations >= 1, ">= 1"),
+            "active_set_tolerance": (0 <= self.active_set_tolerance < 1, "in [0, 1)"),
+            "preconditioner_rebuild_fraction": (0 <= self.preconditioner_rebuild_fraction <= 1, "in [0, 1]"),
+            "quadrature_degree": (1 <= self.quadrature_degree <= 10, "in [1, 10]"),
+            "search_radius_mm": (self.search_radius_mm > 0, "> 0"),
+            "initial_overlap_fraction": (0 <= self.initial_overlap_fraction <= 1, "in [0, 1]"),
+            "displacement_degree": (self.displacement_degree in (1, 2, 3), "in {1, 2, 3}"),
+        }
+        for key, (ok, allowed) in checks.items():
+            if not ok:
+                raise ValueError(f"{key} must be {allowed}, got {getattr(self, key)}")
+
+
+@dataclass
+class ContactResult:
+    u: fem.Function
+    sigma_h: fem.Function
+    contact_force: np.ndarray  # force on the slave bodies from the masters, N
+    reaction: np.ndarray  # force of the support on the fixed surface, N
+    contact_area_mm2: float
+    max_penetration_mm: float
+    peak_pressure_mpa: float
+    active_set_iterations: int
+    krylov_iterations: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+    dofs: int = 0
+
+
+class ContactSolver:
+    """Elastic bodies in one mesh, clamped on one surface, displaced on another,
+    in frictionless contact across the given (slave tag, master tag) pairs."""
+
+    def __init__(self, mesh, cell_tags, facet_tags, materials, contact_pairs, fixed_tag, loaded_tag,
+                 parameters=ContactParameters(), linear_parameters=linear.LinearSolverParameters()):
+        t0 = time.perf_counter()
+        self.parameters = parameters
+        self.comm = mesh.comm
+        self.V = displacement_space(mesh, parameters.displacement_degree)
+        self.elasticity = Elasticity(self.V, cell_tags, materials)
+        self.facet_tags, self.fixed_tag, self.loaded_tag = facet_tags, fixed_tag, loaded_tag
+        self.u = fem.Function(self.V, name="displacement")
+        self._internal_force = self.elasticity.internal_force(self.u)
+        self.stress = HydrostaticStress(self.elasticity, self.u)
+        self.pairs = pairing.concatenate([
+            pairing.pair(self.V, facet_tags, s, m, self.elasticity.young, parameters.quadrature_degree,
+                         parameters.search_radius_mm, parameters.penalty_factor)
+            for s, m in contact_pairs
+        ])
+        t1 = time.perf_counter()
+        self.A = petsc.assemble_matrix(self.elasticity.a)
+        self.A.assemble()
+        self.K0 = self._with_coupling_pattern(self.A)
+        self.K = self.K0.duplicate(copy=True)
+        self.K.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
+        self.K.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+        self.nullspace, self._modes = rigid_body_modes(self.V)
+        self.K.setNearNullSpace(self.nullspace)
+        self.ksp = linear.create_ksp(self.comm, self.K, linear_parameters)
+        self.b = self.K.createVecLeft()
+        self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)
+        self._loaded_body_dofs = self._dofs_of_body_with(cell_tags, loaded_tag)
+        self.setup_times = {"pairing_s": t1 - t0, "elastic_assembly_s": time.perf_counter() - t1}
+
+    def _with_coupling_pattern(self, A):
+        """A copy of A whose sparsity also holds every candidate pair's coupling block."""
+        pattern = PETSc.Mat().create(self.comm)
+        pattern.setSizes(A.getSizes())
+        pattern.setType(PETSc.Mat.Type.PREALLOCATOR)
+        pattern.setUp()
+        for dofs in self.pairs.dofs:
+            pattern.setValues(dofs, dofs, np.zeros((len(dofs), len(dofs))), addv=PETSc.InsertMode.ADD)
+        pattern.assemble()
+        coupling = PETSc.Mat().create(self.comm)
+        coupling.setSizes(A.getSizes())
+        coupling.setType(PETSc.Mat.Type.AIJ)
+        pattern.preallocatorPreallocate(coupling, fill=True)
+        coupling.assemble()
+        K0 = A.duplicate(copy=True)
+        K0.axpy(1.0, coupling, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+        return K0
+
+    def _dofs_of_body_with(self, cell_tags, facet_tag):
+        """Block dofs of the bodies (cell tags) that own the facets tagged facet_tag."""
+        mesh = self.V.mesh
+        tdim = mesh.topology.dim
+        mesh.topology.create_connectivity(tdim - 1, tdim)
+        f2c = mesh.topology.connectivity(tdim - 1, tdim)
+        tag_of = dict(zip(cell_tags.indices, cell_tags.values))
+        local = {int(tag_of[f2c.links(f)[0]]) for f in self.facet_tags.find(int(facet_tag))}
+        bodies = set().union(*self.comm.allgather(local))
+        cells = np.concatenate([cell_tags.find(b) for b in bodies] + [np.zeros(0, np.int32)])
+        return np.unique(self.V.dofmap.list[cells])
+
+    def _rigid_guess(self, displacement, fraction):
+        """u = fraction * displacement on the loaded body, 0 elsewhere."""
+        self.u.x.array[:] = 0.0
+        bs = self.V.dofmap.index_map_bs
+        self.u.x.array.reshape(-1, bs)[self._loaded_body_dofs] = fraction * np.asarray(displacement)
+
+    def _scatter_for(self, dofs):
+        """Scatter from the global displacement vector to the dofs of all pairs."""
+        unique, inverse = np.unique(dofs, return_inverse=True)
+        index = PETSc.IS().createGeneral(unique.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+        target = PETSc.Vec().createSeq(len(unique), comm=PETSc.COMM_SELF)
+        scatter = PETSc.Scatter().create(self.u.x.petsc_vec, index, target, None)
+        return (scatter, target), inverse.reshape(dofs.shape)
+
+    def gaps(self):
+        scatter, target = self._gap_scatter
+        scatter.scatter(self.u.x.petsc_vec, target, addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        u = target.getArray(readonly=True)[self._gap_index] if self._gap_index.size else np.zeros_like(self.pairs.coeffs)
+        return self.pairs.gap0 + np.einsum("pm,pm->p", self.pairs.coeffs, u)
+
+    def _assemble(self, active, multiplier):
+        P = self.pairs
+        self.K0.copy(self.K, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        scale = P.weights * P.penalty
+        for q in np.flatnonzero(active):
+            N = P.coeffs[q]
+            self.K.setValues(P.dofs[q], P.dofs[q], scale[q] * np.outer(N, N), addv=PETSc.InsertMode.ADD)
+        self.K.assemble()
+        with self.b.localForm() as local:
+            local.set(0.0)
+        load = (P.weights * (multiplier - P.penalty * P.gap0))[active, None] * P.coeffs[active]
+        self.b.setValues(P.dofs[active].ravel(), load.ravel(), addv=PETSc.InsertMode.ADD)
+        self.b.assemble()
+
+    def _apply_dirichlet(self, bcs):
+        """Clamp rows and columns of K at the Dirichlet dofs, lifting the load into b."""
+        x = fem.Function(self.V)
+        for bc in bcs:
+            bc.set(x.x.array)
+        imap, bs = self.V.dofmap.index_map, self.V.dofmap.index_map_bs
+        owned = []
+        for bc in bcs:
+            dofs, first_ghost = bc.dof_indices()
+            dofs = dofs[:first_ghost]
+            owned.append(bs * imap.local_to_global(dofs // bs) + dofs % bs)
+        rows = np.unique(np.concatenate(owned)).astype(PETSc.IntType)
+        self.K.zeroRowsColumns(rows, 1.0, x.x.petsc_vec, self.b)
+
+    def solve(self, load_displacement_mm, label="", monitor=None):
+        """Solve with `load_displacement_mm` (gdim vector) on the loaded surface.
+
+        `label` names the load case in the error raised when the active set does
+        not settle within `max_active_set_iterations`. `monitor(iteration, krylov
+        iterations, points changed, points active, gap error)` is called per iteration.
+        """
+        p = self.parameters
+        gdim = self.V.mesh.geometry.dim
+        bcs = [dirichlet(self.V, self.facet_tags, self.fixed_tag, np.zeros(gdim)),
+               dirichlet(self.V, self.facet_tags, self.loaded_tag, load_displacement_mm)]
+        scale = float(np.linalg.norm(load_displacement_mm))
+        n = len(self.pairs.weights)
+        self._rigid_guess(load_displacement_mm, p.initial_overlap_fraction)
+        active = self.gaps() < 0
+        multiplier = np.zeros(n)
+        self._rigid_guess(load_displacement_mm, 1.0)
+        self.ksp.getPC().setReusePreconditioner(False)
+        krylov, t_assemble, t_solve = [], 0.0, 0.0
+        for iteration in range(1, p.max_active_set_iterations + 1):
+            t0 = time.perf_counter()
+            self._assemble(active, multiplier)
+            self._apply_dirichlet(bcs)
+            t1 = time.perf_counter()
+            krylov.append(linear.solve(self.ksp, self.b, self.u.x.petsc_vec))
+            self.u.x.scatter_forward()
+            t2 = time.perf_counter()
+            t_assemble, t_solve = t_assemble + t1 - t0, t_solve + t2 - t1
+            g = self.gaps()
+            # Points not enforced in this solve keep a zero multiplier: their gap is
+            # the unconstrained overlap, and a multiplier from it would overshoot.
+            trial = multiplier - self.pairs.penalty * g
+            new_active = trial > 0
+            changed, n_active = (self.comm.allreduce(int(np.count_nonzero(x)), op=MPI.SUM)
+                                 for x in (new_active != active, new_active))
+            # With multipliers a point may also be held open; both errors count.
+            gap_error = np.abs(g[active]) if p.augmented_lagrangian else -g[active]
+            penetration = self.comm.allreduce(float(np.max(gap_error, initial=0.0)), op=MPI.MAX)
+            settled = (changed <= p.active_set_tolerance * n_active
+                       and (not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale))
+            if monitor is not None:
+                monitor(iteration, krylov[-1], changed, n_active, penetration)
+            if p.augmented_lagrangian:
+                multiplier = np.where(active & new_active, trial, 0.0)
+            self.ksp.getPC().setReusePreconditioner(changed <= p.preconditioner_rebuild_fraction * n_active)
+            active = new_active
+            if settled:
+                break
+        else:
+            raise ActiveSetError(
+                f"contact active set did not settle for load case {label!r}: after iteration "
+                f"{iteration} {changed} points changed state, max penetration {penetration:.3e} mm "
+                f"(allowed {p.penetration_rtol * scale:.3e} mm)"
+            )
+        t0 = time.perf_counter()
+        pressure = np.maximum(trial, 0.0)
+        result = self._result(pressure, penetration, iteration, krylov)
+        result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,
+                              postprocess_s=time.perf_counter() - t0)
+        return result
+
+    def _result(self, pressure, penetration, iterations, krylov):
+        P, comm = self.pairs, self.comm
+        sigma_h = self.stress.project()
+        local = ((P.weights * pressure)[:, None] * P.normal).sum(axis=0) if len(P.weights) else 0.0
+        force = comm.allreduce(local + np.zeros(self.V.mesh.geometry.dim), op=MPI.SUM)
+        area = comm.allreduce(float(P.weights[pressure > 0].sum()), op=MPI.SUM)
+        peak = comm.allreduce(float(pressure.max(initial=0.0)), op=MPI.MAX)
+        return ContactResult(self.u, sigma_h, force, self.reaction(), area, penetration, peak,
+                             iterations, krylov, dofs=self.V.dofmap.index_map.size_global * self.V.dofmap.index_map_bs)
+
+    def reaction(self):
+        """Force of the support on the clamped surface, from the elastic internal forces."""
+        r = petsc.assemble_vector(self._internal_force)
+        r.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        bc = dirichlet(self.V, self.facet_tags, self.fixed_tag, np.zeros(self.V.mesh.geometry.dim))
+        dofs, first_ghost = bc.dof_indices()
+        dofs = dofs[:first_ghost]
+        bs = self.V.dofmap.index_map_bs
+        values = r.getArray(readonly=True)[dofs]
+        local = np.array([values[dofs % bs == k].sum() for k in range(bs)])
+        return self.comm.allreduce(local, op=MPI.SUM)

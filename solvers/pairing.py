@@ -1,0 +1,273 @@
+"""Closest-point pairing of one surface's quadrature points with another surface.
+
+The master surface is gathered onto every rank (a joint surface is a few
+thousand facets), so a slave point pairs with a master facet wherever that
+facet lives. Geometry must be affine (P1 coordinate element): facets are flat,
+and reference coordinates follow from one linear solve per point.
+"""
+
+from dataclasses import dataclass
+
+import basix
+import numpy as np
+from petsc4py import PETSc
+from scipy.spatial import cKDTree
+
+_CANDIDATES = 12  # nearest facet centroids tried per point; graded meshes need a few
+
+
+@dataclass
+class Surface:
+    """Facets of one tagged surface, each with its cell, as plain arrays."""
+
+    vertices: np.ndarray  # (n, gdim, gdim) facet vertex coordinates
+    vertex_ids: np.ndarray  # (n, gdim) global geometry-node ids
+    cell_vertices: np.ndarray  # (n, tdim + 1, gdim) in reference order
+    cell_dofs: np.ndarray  # (n, cell dofs) global block dof numbers
+    local_facet: np.ndarray  # (n,) facet number within its cell
+    young: np.ndarray  # (n,) Young's modulus of the cell's body
+    cells: np.ndarray  # (n,) local cell index (meaningful on the owning rank only)
+
+    def normals(self):
+        """Unit outward normals and measures (area in 3D, length in 2D) of the facets."""
+        e = self.vertices[:, 1:] - self.vertices[:, :1]
+        n = np.cross(e[:, 0], e[:, 1]) if e.shape[1] == 2 else np.stack([e[:, 0, 1], -e[:, 0, 0]], axis=1)
+        measure = np.linalg.norm(n, axis=1)
+        n /= measure[:, None]
+        inward = self.cell_vertices.mean(axis=1) - self.vertices.mean(axis=1)
+        n *= -np.sign(np.einsum("ij,ij->i", n, inward))[:, None]
+        if e.shape[1] == 2:
+            measure = measure / 2
+        return n, measure
+
+    def vertex_normals(self):
+        """Area-weighted mean of the adjacent facet normals at each facet vertex, (n, gdim, gdim)."""
+        n, measure = self.normals()
+        ids, inverse = np.unique(self.vertex_ids, return_inverse=True)
+        inverse = inverse.reshape(self.vertex_ids.shape)
+        acc = np.zeros((len(ids), n.shape[1]))
+        for k in range(inverse.shape[1]):
+            np.add.at(acc, inverse[:, k], n * measure[:, None])
+        acc /= np.linalg.norm(acc, axis=1)[:, None]
+        return acc[inverse]
+
+
+def surface(V, facet_tags, tag, young):
+    """The owned facets tagged `tag` on this rank, with what pairing needs of them."""
+    mesh = V.mesh
+    if mesh.geometry.cmap.degree != 1:
+        raise NotImplementedError("contact pairing needs an affine (degree 1) geometry")
+    tdim = mesh.topology.dim
+    fdim = tdim - 1
+    mesh.topology.create_connectivity(fdim, tdim)
+    mesh.topology.create_connectivity(tdim, fdim)
+    facets = facet_tags.find(int(tag))
+    facets = facets[facets < mesh.topology.index_map(fdim).size_local]
+    f2c = mesh.topology.connectivity(fdim, tdim)
+    c2f = mesh.topology.connectivity(tdim, fdim)
+    cells = np.array([f2c.links(f)[0] for f in facets], dtype=np.int32)
+    local_facet = np.array([np.flatnonzero(c2f.links(c) == f)[0] for c, f in zip(cells, facets)], dtype=np.int32)
+    gdim = mesh.geometry.dim
+    nodes = mesh.geometry.dofmap[cells][:, : tdim + 1] if len(cells) else np.zeros((0, tdim + 1), np.int32)
+    facet_ref = np.array(basix.topology(_basix_cell(mesh))[fdim], dtype=np.int32)
+    facet_nodes = np.take_along_axis(nodes, facet_ref[local_facet], axis=1) if len(cells) else nodes[:, :tdim]
+    x = mesh.geometry.x[:, :gdim]
+    block = V.dofmap.list[cells] if len(cells) else np.zeros((0, V.dofmap.dof_layout.num_dofs), np.int32)
+    global_block = V.dofmap.index_map.local_to_global(block.ravel()).reshape(block.shape)
+    return Surface(
+        vertices=x[facet_nodes],
+        vertex_ids=np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)[facet_nodes],
+        cell_vertices=x[nodes],
+        cell_dofs=global_block,
+        local_facet=local_facet,
+        young=young.x.array[young.function_space.dofmap.list[cells, 0]] if len(cells) else np.zeros(0),
+        cells=cells,
+    )
+
+
+def gather(comm, s):
+    """The union of every rank's part of a surface, on every rank."""
+    parts = comm.allgather(s)
+    return Surface(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in s.__dict__})
+
+
+def _basix_cell(mesh):
+    return getattr(basix.CellType, mesh.topology.cell_name())
+
+
+def quadrature_points(mesh, s, degree):
+    """Quadrature points and weights on the facets of a (local) surface, with their facet."""
+    fdim = mesh.topology.dim - 1
+    facet_cell = basix.CellType.interval if fdim == 1 else basix.CellType.triangle
+    xi, w = basix.make_quadrature(facet_cell, degree)
+    v = s.vertices
+    x = v[:, None, 0] + np.einsum("qk,nkd->nqd", xi, v[:, 1:] - v[:, :1])
+    _, measure = s.normals()
+    ref_measure = 1.0 if fdim == 1 else 0.5
+    weights = measure[:, None] * w[None, :] / ref_measure
+    facet = np.repeat(np.arange(len(v)), len(w))
+    return x.reshape(-1, x.shape[-1]), weights.ravel(), facet
+
+
+def closest_points(points, s):
+    """For each point, the closest master facet, the barycentric coordinates of the
+    closest point on it, and the distance."""
+    n_facets = len(s.vertices)
+    if n_facets == 0 or len(points) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, points.shape[1])), np.zeros(0)
+    k = min(_CANDIDATES, n_facets)
+    _, candidates = cKDTree(s.vertices.mean(axis=1)).query(points, k=k)
+    candidates = candidates.reshape(len(points), k)
+    v = s.vertices[candidates]  # (np, k, gdim, gdim)
+    bary = _closest_on_simplex(points[:, None, :], v)
+    closest = np.einsum("pkv,pkvd->pkd", bary, v)
+    dist = np.linalg.norm(closest - points[:, None, :], axis=2)
+    best = np.argmin(dist, axis=1)
+    rows = np.arange(len(points))
+    return candidates[rows, best], bary[rows, best], dist[rows, best]
+
+
+def _closest_on_simplex(p, v):
+    """Barycentric coordinates of the closest point to p on segment or triangle v."""
+    if v.shape[-2] == 2:
+        return _closest_on_segment(p, v[..., 0, :], v[..., 1, :], np.array([0, 1]), 2)
+    a, b, c = v[..., 0, :], v[..., 1, :], v[..., 2, :]
+    e1, e2, d = b - a, c - a, p - a
+    g11, g12, g22 = (e1 * e1).sum(-1), (e1 * e2).sum(-1), (e2 * e2).sum(-1)
+    r1, r2 = (d * e1).sum(-1), (d * e2).sum(-1)
+    det = g11 * g22 - g12 * g12
+    s1, s2 = (g22 * r1 - g12 * r2) / det, (g11 * r2 - g12 * r1) / det
+    inside = np.stack([1 - s1 - s2, s1, s2], axis=-1)
+    options = [inside] + [_closest_on_segment(p, v[..., i, :], v[..., j, :], np.array([i, j]), 3)
+                          for i, j in ((0, 1), (1, 2), (2, 0))]
+    is_inside = (s1 >= 0) & (s2 >= 0) & (s1 + s2 <= 1)
+    dist = [np.where(is_inside, 0.0, np.inf)]
+    for bary in options[1:]:
+        dist.append(np.linalg.norm(np.einsum("...v,...vd->...d", bary, v) - p, axis=-1))
+    choice = np.argmin(np.stack(dist, axis=-1), axis=-1)
+    return np.take_along_axis(np.stack(options, axis=-2), choice[..., None, None], axis=-2)[..., 0, :]
+
+
+def _closest_on_segment(p, a, b, which, n_vertices):
+    e = b - a
+    t = np.clip(((p - a) * e).sum(-1) / (e * e).sum(-1), 0.0, 1.0)
+    bary = np.zeros(t.shape + (n_vertices,))
+    bary[..., which[0]] = 1 - t
+    bary[..., which[1]] = t
+    return bary
+
+
+def reference_coordinates(cell_vertices, x):
+    """Pull-back of physical points x through the affine map of their cells."""
+    x0 = cell_vertices[:, 0]
+    J = np.swapaxes(cell_vertices[:, 1:] - x0[:, None], 1, 2)
+    return np.linalg.solve(J, (x - x0)[..., None])[..., 0]
+
+
+@dataclass
+class Pairs:
+    """Facet-averaged linearised gaps g = gap0 + coeffs . u[dofs], one per slave facet.
+
+    One constraint per slave facet (a piecewise constant pressure), not one per
+    quadrature point: P2 has about four surface nodes per facet pair in 3D, and
+    enforcing g = 0 at every quadrature point would lock the surface into a
+    checkerboard of pressures. Rows are padded with zero coefficients.
+    """
+
+    weights: np.ndarray  # (n,) slave facet area (length in 2D)
+    centre: np.ndarray  # (n, gdim) slave facet centroid
+    gap0: np.ndarray  # (n,) initial normal gap, > 0 when apart
+    normal: np.ndarray  # (n, gdim) mean master outward unit normal over the facet
+    penalty: np.ndarray  # (n,) penalty parameter, MPa/mm
+    dofs: np.ndarray  # (n, m) global scalar dof numbers
+    coeffs: np.ndarray  # (n, m) entries of the gap operator
+
+
+def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_radius_mm, penalty_factor):
+    """Pairs from the owned slave facets of this rank to the whole master surface.
+
+    A slave facet takes part when all its quadrature points lie within
+    search_radius_mm of the master surface.
+    """
+    mesh, comm = V.mesh, V.mesh.comm
+    slave = surface(V, facet_tags, slave_tag, young)
+    master = gather(comm, surface(V, facet_tags, master_tag, young))
+    x, w, sf = quadrature_points(mesh, slave, quadrature_degree)
+    n_q = len(x) // max(len(slave.vertices), 1)
+    mf, bary, dist = closest_points(x, master)
+    keep = np.repeat((dist <= search_radius_mm).reshape(-1, n_q).all(axis=1), n_q) if len(x) else dist > 0
+    x, w, sf, mf, bary = x[keep], w[keep], sf[keep], mf[keep], bary[keep]
+    xm = np.einsum("pv,pvd->pd", bary, master.vertices[mf])
+    normal = np.einsum("pv,pvd->pd", bary, master.vertex_normals()[mf])
+    normal /= np.linalg.norm(normal, axis=1)[:, None] if len(normal) else 1.0
+    gap0 = np.einsum("pd,pd->p", x - xm, normal)
+
+    element = V.ufl_element().sub_elements[0]
+    bs = V.dofmap.index_map_bs
+    fdim = mesh.topology.dim - 1
+    closure = np.array(element.entity_closure_dofs[fdim], dtype=np.int64)
+
+    def side(s, facet, points, sign):
+        X = reference_coordinates(s.cell_vertices[facet], points)
+        phi = element.tabulate(0, np.ascontiguousarray(X))[0] if len(X) else np.zeros((0, element.dim))
+        local = closure[s.local_facet[facet]]  # (n, closure dofs)
+        phi = np.take_along_axis(phi, local, axis=1)
+        block = np.take_along_axis(s.cell_dofs[facet], local, axis=1)
+        dofs = (bs * block[:, :, None] + np.arange(bs)).reshape(len(points), -1)
+        coeffs = (sign * phi[:, :, None] * normal[:, None, :]).reshape(len(points), -1)
+        return dofs, coeffs
+
+    # Each point's basis is tabulated once per side: O(points) work, vectorised.
+    ds, cs = side(slave, sf, x, 1.0)
+    dm, cm = side(master, mf, xm, -1.0)
+    n_f = len(x) // n_q if n_q else 0
+    facet = sf[::n_q] if n_q else sf
+    area = w.reshape(n_f, n_q).sum(axis=1)
+
+    def mean(values):
+        return (w[:, None] * values.reshape(len(w), -1)).reshape(n_f, n_q, -1).sum(axis=1) / area[:, None]
+
+    weighted = (w / np.repeat(area, n_q))[:, None] * np.hstack([cs, cm])
+    dofs, coeffs = _merge(np.hstack([ds, dm]).reshape(n_f, -1), weighted.reshape(n_f, -1))
+    mean_normal = mean(normal)
+    _, measure = slave.normals()
+    h = measure[facet] ** (1.0 / fdim)
+    ys, ym = slave.young[facet], master.young[mf[::n_q]] if n_q else np.zeros(0)
+    # Harmonic mean: a stiff body pressing on a soft one is limited by the soft one.
+    penalty = penalty_factor * 2 * ys * ym / (ys + ym) / h
+    centre = slave.vertices[facet].mean(axis=1)
+    return Pairs(area, centre, mean(gap0)[:, 0], mean_normal, penalty, dofs, coeffs)
+
+
+def _merge(dofs, coeffs):
+    """Sum the coefficients of repeated dofs in each row; pad rows to equal length."""
+    n, m = dofs.shape
+    if n == 0:
+        return dofs.astype(PETSc.IntType), coeffs
+    key = np.arange(n)[:, None] * (dofs.max() + 1) + dofs
+    unique, inverse = np.unique(key, return_inverse=True)
+    summed = np.bincount(inverse.ravel(), weights=coeffs.ravel())
+    row, dof = unique // (dofs.max() + 1), unique % (dofs.max() + 1)
+    counts = np.bincount(row, minlength=n)
+    width = counts.max()
+    slot = np.arange(len(unique)) - np.repeat(np.cumsum(counts) - counts, counts)
+    # Padding repeats each row's first dof with a zero coefficient: harmless under ADD_VALUES.
+    out_dofs = np.repeat(dof[np.cumsum(counts) - counts][:, None], width, axis=1)
+    out_coeffs = np.zeros((n, width))
+    out_dofs[row, slot] = dof
+    out_coeffs[row, slot] = summed
+    return out_dofs.astype(PETSc.IntType), out_coeffs
+
+
+def concatenate(pairs):
+    """Pairs of several surface pairs as one, rows padded to the widest."""
+    width = max(p.dofs.shape[1] if p.dofs.ndim == 2 else 0 for p in pairs)
+
+    def pad(p, k):
+        a = getattr(p, k)
+        if k not in ("dofs", "coeffs") or a.shape[1] == width:
+            return a
+        fill = np.repeat(a[:, :1], width - a.shape[1], axis=1) if k == "dofs" else np.zeros((len(a), width - a.shape[1]))
+        return np.hstack([a, fill])
+
+    return Pairs(**{k: np.concatenate([pad(p, k) for p in pairs]) for k in Pairs.__dataclass_fields__})

@@ -57,26 +57,45 @@ def _nothing_to_partition(comm, nparts, cell_types, cells):
     return dolfinx.graph.adjacencylist(np.zeros(0, dtype=np.int32))
 
 
+def distribute(joint: Joint, comm: MPI.Comm, rank: int = 0) -> JointMesh:
+    """The meshed Gmsh model on `rank` (physical groups as in models.tags)
+    as a dolfinx mesh over `comm`, every body split across the ranks."""
+    partitioner = _slab_partitioner(joint) if comm.rank == rank else _nothing_to_partition
+    mesh, cell_tags, facet_tags = dolfinx.io.gmshio.model_to_mesh(
+        gmsh.model, comm, rank, gdim=joint.dim, partitioner=partitioner if comm.size > 1 else None)[:3]
+    cell_tags.name, facet_tags.name = "bodies", "surfaces"
+    return JointMesh(mesh, cell_tags, facet_tags, joint)
+
+
+class gmsh_session:
+    """Gmsh initialised for the block (unless it already was), quiet, with a
+    fresh model on `rank`."""
+
+    def __init__(self, comm: MPI.Comm, name: str, rank: int = 0, verbose: bool = False):
+        self.comm, self.name, self.rank, self.verbose = comm, name, rank, verbose
+
+    def __enter__(self):
+        self.started = gmsh.isInitialized()
+        if not self.started:
+            gmsh.initialize(interruptible=False)
+        gmsh.option.setNumber("General.Terminal", 1 if self.verbose else 0)
+        if self.comm.rank == self.rank:
+            gmsh.model.add(self.name)
+        return self
+
+    def __exit__(self, *exc):
+        if self.comm.rank == self.rank:
+            gmsh.model.remove()
+        if not self.started:
+            gmsh.finalize()
+        return False
+
+
 def create_mesh(joint: Joint, comm: MPI.Comm = MPI.COMM_WORLD, rank: int = 0,
                 verbose: bool = False) -> JointMesh:
     """Mesh `joint` with Gmsh on `rank` and distribute it over `comm`."""
-    started = gmsh.isInitialized()
-    if not started:
-        gmsh.initialize(interruptible=False)
-    gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
-    try:
-        partitioner = _nothing_to_partition
+    with gmsh_session(comm, f"{joint.kind}-{joint.dim}d", rank, verbose):
         if comm.rank == rank:
-            gmsh.model.add(f"{joint.kind}-{joint.dim}d")
             build(joint)
             gmsh.model.mesh.generate(joint.dim)
-            partitioner = _slab_partitioner(joint)
-        mesh, cell_tags, facet_tags = dolfinx.io.gmshio.model_to_mesh(
-            gmsh.model, comm, rank, gdim=joint.dim, partitioner=partitioner if comm.size > 1 else None)[:3]
-        if comm.rank == rank:
-            gmsh.model.remove()
-    finally:
-        if not started:
-            gmsh.finalize()
-    cell_tags.name, facet_tags.name = "bodies", "surfaces"
-    return JointMesh(mesh, cell_tags, facet_tags, joint)
+        return distribute(joint, comm, rank)

@@ -103,8 +103,11 @@ def rigid_body_modes(V: dolfinx.fem.FunctionSpace, cell_tags, bodies) -> list[do
 class GrowthProblem:
     """The growth displacement of the bodies for a given growth strain.
 
-    mesh, cell_tags: the joint mesh and its body tags; eps_g: the growth
-    strain, a scalar field (P1) that is read on the grown bodies only.
+    mesh, cell_tags: the joint mesh and its body tags, one tag on every local
+    cell, ghosts included (as dolfinx.io.gmshio gives them); eps_g: the growth
+    strain, a scalar field (P1 in the simulator), read on the grown bodies
+    only; bodies: the tags of the grown bodies; prefix: PETSc options prefix
+    of the solver, so that it can be tuned from the command line.
     """
 
     def __init__(self, mesh, cell_tags, eps_g, bodies=(Body.PROXIMAL, Body.DISTAL),
@@ -123,6 +126,8 @@ class GrowthProblem:
 
         # Nodes of the other bodies are held at zero; they must share none with the grown ones.
         n_cells = mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts
+        tagged = np.unique(cell_tags.indices).size
+        check("cells with a body tag", tagged, tagged == n_cells, f"all {n_cells} local cells")
         in_grown = np.isin(np.arange(n_cells), np.concatenate([cell_tags.find(b) for b in grown]))
         other = dolfinx.fem.locate_dofs_topological(self.V, tdim, np.flatnonzero(~in_grown))
         mine = dolfinx.fem.locate_dofs_topological(self.V, tdim, np.flatnonzero(in_grown))
@@ -137,6 +142,7 @@ class GrowthProblem:
         self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         dolfinx.fem.petsc.set_bc(self.b, bcs)
 
+        # The PETSc vectors wrap the modes' arrays: keep the modes alive.
         self._modes = rigid_body_modes(self.V, cell_tags, grown)
         self.nullspace = PETSc.NullSpace().create(vectors=[m.x.petsc_vec for m in self._modes],
                                                   comm=mesh.comm)

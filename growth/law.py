@@ -60,17 +60,20 @@ def growth_rates(cd: dolfinx.fem.Function, sigma_h, phase: Phase,
                  params: GrowthLawParameters) -> GrowthRates:
     """The rates and growth strain at every node, from the density cd and the
     hydrostatic stresses sigma_h (a list over the step's poses; an empty list
-    means an unloaded step, eps_m = 0)."""
+    means an unloaded step, eps_m = 0). The stresses are interpolated into the
+    space of cd, which is exact when they are P1 on the same mesh."""
     phase = Phase(phase)
     V = cd.function_space
-    for i, s in enumerate(sigma_h):
-        check(f"sigma_h[{i}] space", s.function_space, s.function_space == V, "the space of cd")
-    mean_sigma = np.mean([s.x.array for s in sigma_h], axis=0) if sigma_h else 0.0
+    mean_sigma = dolfinx.fem.Function(V)
+    for s in sigma_h:
+        pose = dolfinx.fem.Function(V)
+        pose.interpolate(s)
+        mean_sigma.x.array[:] += pose.x.array / len(sigma_h)
 
     eps_b, eps_m, eps_g = (dolfinx.fem.Function(V, name=n) for n in
                            ("biological_rate", "mechanical_rate", "growth_strain"))
     eps_b.x.array[:] = cd.x.array
-    eps_m.x.array[:] = SIGN[phase] * params.weight_per_MPa * cd.x.array * mean_sigma
+    eps_m.x.array[:] = SIGN[phase] * params.weight_per_MPa * cd.x.array * mean_sigma.x.array
     eps_g.x.array[:] = (eps_b.x.array + eps_m.x.array) * params.dt_steps
     return GrowthRates(eps_b, eps_m, eps_g)
 

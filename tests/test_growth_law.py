@@ -78,3 +78,14 @@ def test_unknown_phase_is_refused(fields):
     tags, cd, uniform = fields
     with pytest.raises(ValueError, match="'paused'"):
         growth_rates(cd, [], "paused", GrowthLawParameters())
+
+
+def test_stresses_may_come_from_another_p1_space(fields):
+    """The contact solver builds its own P1 space: nodal values carry over exactly."""
+    tags, cd, uniform = fields
+    mesh = cd.function_space.mesh
+    sigma = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, ("Lagrange", 1)))
+    sigma.interpolate(lambda x: -0.1 * x[0] + 0.05 * x[1])
+    rates = growth_rates(cd, [sigma], Phase.STATIC, GrowthLawParameters())
+    x = cd.function_space.tabulate_dof_coordinates()
+    assert np.allclose(rates.mechanical.x.array, CD * (-0.1 * x[:, 0] + 0.05 * x[:, 1]), rtol=1e-12, atol=1e-16)

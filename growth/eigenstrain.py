@@ -135,7 +135,12 @@ class GrowthProblem:
         check("nodes shared by grown and other bodies", shared, shared == 0, "0")
         bcs = [dolfinx.fem.dirichletbc(np.zeros(gdim), other, self.V)]
 
-        self.A = dolfinx.fem.petsc.assemble_matrix(a, bcs=bcs)
+        # Held nodes lie in no assembled cell: their diagonal must be added to the pattern.
+        pattern = dolfinx.fem.create_sparsity_pattern(a)
+        pattern.insert_diagonal(other)
+        pattern.finalize()
+        self.A = dolfinx.cpp.la.petsc.create_matrix(mesh.comm, pattern)
+        dolfinx.fem.petsc.assemble_matrix(self.A, a, bcs=bcs)
         self.A.assemble()
         self.b = dolfinx.fem.petsc.assemble_vector(L)
         dolfinx.fem.petsc.apply_lifting(self.b, [a], [bcs])

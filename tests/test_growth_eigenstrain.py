@@ -189,13 +189,14 @@ def test_shared_nodes_are_refused(comm):
         GrowthProblem(mesh, tags, eps_g, bodies=(1,))
 
 
+@pytest.mark.parametrize("ghosted", [True, False])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_same_numbers_on_any_number_of_ranks(comm, dim):
+def test_same_numbers_on_any_number_of_ranks(comm, dim, ghosted):
     """The world solve equals a serial solve of the same mesh on each rank, to
     the solver tolerance (at the default rtol 1e-10 they differ by up to 5e-8)."""
     results = []
     for c in (comm, MPI.COMM_SELF):
-        mesh, tags = blocks(c, dim, n=MESH_SIZE[dim])
+        mesh, tags = blocks(c, dim, n=MESH_SIZE[dim], ghosted=ghosted)
         eps_g = growth_strain(mesh, tags, {1: quadratic, 2: lambda x: 0.02 - 0.01 * x[0]})
         u = GrowthProblem(mesh, tags, eps_g, params=EigenstrainParameters(rtol=1e-12)).solve()
         dx = ufl.Measure("dx", domain=mesh, subdomain_data=tags)

@@ -21,9 +21,10 @@ def volumes(mesh, tags):
     return np.array([integral(mesh, 1.0 * dx(b)) for b in GROWTH])
 
 
+@pytest.mark.parametrize("ghosted", [True, False])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_uniform_growth_scales_each_volume_by_the_closed_form(comm, dim):
-    mesh, tags = blocks(comm, dim, n=MESH_SIZE[dim])
+def test_uniform_growth_scales_each_volume_by_the_closed_form(comm, dim, ghosted):
+    mesh, tags = blocks(comm, dim, n=MESH_SIZE[dim], ghosted=ghosted)
     eps_g = growth_strain(mesh, tags, {b: (lambda x, e=e: np.full(x.shape[1], e)) for b, e in GROWTH.items()})
     u = GrowthProblem(mesh, tags, eps_g).solve()
     before, quality = volumes(mesh, tags), mean_ratio(mesh)
@@ -34,9 +35,10 @@ def test_uniform_growth_scales_each_volume_by_the_closed_form(comm, dim):
     assert np.allclose(mean_ratio(mesh), quality, rtol=1e-8)
 
 
+@pytest.mark.parametrize("ghosted", [True, False])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_warp_keeps_ghost_nodes_consistent(comm, dim):
-    mesh, tags = blocks(comm, dim, n=MESH_SIZE[dim])
+def test_warp_keeps_ghost_nodes_consistent(comm, dim, ghosted):
+    mesh, tags = blocks(comm, dim, n=MESH_SIZE[dim], ghosted=ghosted)
     eps_g = growth_strain(mesh, tags, {1: lambda x: 0.01 + 0.03 * x[1] ** 2})
     warp(mesh, GrowthProblem(mesh, tags, eps_g, bodies=(1,)).solve())
     # Each rank's copy of a ghost node must equal its owner's.

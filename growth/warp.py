@@ -75,9 +75,13 @@ def mean_ratio(mesh, reference_orientation=None) -> np.ndarray:
 
 @dataclass(frozen=True)
 class QualityParameters:
-    """remesh_below: remesh when the worst cell's mean ratio falls below this, in (0, 1)."""
+    """remesh_below: remesh when the worst cell's mean ratio falls below this, in (0, 1).
 
-    remesh_below: float = 0.2
+    The default sits under the worst cells Gmsh makes here (0.13 in the
+    coarse 3D hinge, 0.58 in the 2D one), so a fresh mesh passes.
+    """
+
+    remesh_below: float = 0.1
 
     def __post_init__(self):
         check("remesh_below", self.remesh_below, 0 < self.remesh_below < 1, "(0, 1)")

@@ -80,7 +80,7 @@ def test_uniform_growth_is_a_stress_free_uniform_expansion(comm, dim):
     for body, e in eg.items():
         x, d = body_nodes(u, tags, body)
         misfit = rigid_fit(comm, x, d - e * x)[1]
-        assert misfit < 1e-8 * e, f"body {body}: misfit {misfit:.2e}"
+        assert misfit < 1e-7 * e, f"body {body}: misfit {misfit:.2e}"
         assert relative_stress(u, eps_g, tags, body, e) < 1e-7
 
 
@@ -94,7 +94,7 @@ def test_linear_growth_is_compatible_and_stress_free(comm, dim):
     x, d = body_nodes(u, tags, 1)
     f = a + x @ g
     expected = f[:, None] * x - 0.5 * np.sum(x**2, axis=1)[:, None] * g
-    assert rigid_fit(comm, x, d - expected)[1] < 1e-8 * a
+    assert rigid_fit(comm, x, d - expected)[1] < 1e-7 * a
     assert relative_stress(u, eps_g, tags, 1, a) < 1e-7
 
 

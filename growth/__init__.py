@@ -4,4 +4,5 @@
 - law: growth rates eps_b, eps_m and strain eps_g per node; biological share.
 - eigenstrain: the growth displacement of the free bodies for eps_g.
 - warp: move the mesh by it; mean-ratio quality and the remesh decision.
+- realign: put the grown rudiments back in their loading place.
 """

@@ -1,0 +1,183 @@
+"""Remesh a grown joint through Gmsh, keeping every body and surface tag.
+
+The boundary mesh of each rudiment is kept node for node (so its volume, its
+shape and its tags are exactly those of the grown body) and Gmsh fills the
+interior anew; element sizes follow the boundary. The capsule, which never
+grows or moves, is rebuilt around the grown rudiments: its outer surface as
+it was, its inner surface a copy of the rudiments' boundary (its own nodes,
+so the interfaces stay contact interfaces).
+
+3D: each tagged surface becomes a discrete Gmsh surface, closed shells make
+surface loops, and a volume is meshed inside. 2D: the boundary segments,
+chained into closed loops, become Gmsh lines of one element each, bounding a
+plane surface.
+"""
+
+from __future__ import annotations
+
+import dolfinx
+import gmsh
+import numpy as np
+from mpi4py import MPI
+
+from models.mesh import JointMesh, distribute, gmsh_session
+from models.tags import SURFACES_OF, Body, Surface
+
+RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
+
+
+def _gather_boundary(jm: JointMesh, rank: int = 0):
+    """On `rank`: {surface: facet node ids (n, k)} and node coordinates by id."""
+    mesh, comm = jm.mesh, jm.mesh.comm
+    tdim = mesh.topology.dim
+    owned = jm.facet_tags.indices < mesh.topology.index_map(tdim - 1).size_local
+    facets, values = jm.facet_tags.indices[owned], jm.facet_tags.values[owned]
+    if len(facets):
+        nodes = dolfinx.mesh.entities_to_geometry(mesh, tdim - 1, facets, False)
+    else:  # dolfinx 0.9's entities_to_geometry fails on an empty list
+        nodes = np.zeros((0, tdim), dtype=np.int32)
+    ids = mesh.geometry.input_global_indices[nodes]
+    x = mesh.geometry.x[nodes.ravel()]
+    pieces = comm.gather((values, ids, ids.ravel(), x), root=rank)
+    if comm.rank != rank:
+        return None, None
+    values = np.concatenate([p[0] for p in pieces])
+    ids = np.concatenate([p[1] for p in pieces])
+    coords = {}
+    for _, _, flat, xr in pieces:
+        coords.update(zip(flat.tolist(), xr))
+    return {Surface(s): ids[values == s] for s in np.unique(values)}, coords
+
+
+def _node_block(ids: np.ndarray, coords: dict, offset: int) -> tuple[np.ndarray, np.ndarray]:
+    unique = np.unique(ids)
+    return unique + offset + 1, np.array([coords[i] for i in unique.tolist()]).ravel()
+
+
+def _build_3d(facets, coords, has_capsule: bool) -> None:
+    """Discrete surfaces per tag (and per rudiment copy), volumes inside."""
+    model = gmsh.model
+    offset = 0
+    copy_offset = max(coords) + 1
+    shells, copies = {}, {}
+    for body in RUDIMENTS:
+        surfaces = [s for s in SURFACES_OF[body] if s in facets]
+        ids = np.concatenate([facets[s] for s in surfaces])
+        entities = []
+        for s in surfaces:
+            e = model.addDiscreteEntity(2)
+            if not entities:
+                model.mesh.addNodes(2, e, *_node_block(ids, coords, offset))
+            model.mesh.addElementsByType(e, 2, [], (facets[s] + offset + 1).ravel())
+            entities.append((s, e))
+        shells[body] = entities
+        if has_capsule:
+            e = model.addDiscreteEntity(2)
+            model.mesh.addNodes(2, e, *_node_block(ids, coords, copy_offset))
+            model.mesh.addElementsByType(e, 2, [], (ids + copy_offset + 1).ravel())
+            copies[body] = e
+    groups: dict[int, list[int]] = {}
+    for body, entities in shells.items():
+        loop = model.geo.addSurfaceLoop([e for _, e in entities])
+        groups.setdefault(body, []).append(model.geo.addVolume([loop]))
+        for s, e in entities:
+            groups.setdefault(("surface", s), []).append(e)
+    if has_capsule:
+        outer = model.addDiscreteEntity(2)
+        ids = facets[Surface.CAPSULE_OUTER]
+        model.mesh.addNodes(2, outer, *_node_block(ids, coords, offset))
+        model.mesh.addElementsByType(outer, 2, [], (ids + offset + 1).ravel())
+        loops = [model.geo.addSurfaceLoop([outer])] + [model.geo.addSurfaceLoop([copies[b]]) for b in RUDIMENTS]
+        groups[Body.CAPSULE] = [model.geo.addVolume(loops)]
+        groups[("surface", Surface.CAPSULE_OUTER)] = [outer]
+        groups[("surface", Surface.CAPSULE_INNER)] = [copies[b] for b in RUDIMENTS]
+    model.geo.synchronize()
+    for key, entities in groups.items():
+        if isinstance(key, tuple):
+            model.addPhysicalGroup(2, entities, tag=int(key[1]))
+        else:
+            model.addPhysicalGroup(3, entities, tag=int(key))
+
+
+def _loops(segments: np.ndarray) -> list[list[int]]:
+    """Chain 2-node segments into closed loops of segment indices."""
+    at = {}
+    for i, (a, b) in enumerate(segments.tolist()):
+        at.setdefault(a, []).append(i)
+        at.setdefault(b, []).append(i)
+    unused, loops = set(range(len(segments))), []
+    while unused:
+        first = min(unused)
+        loop, node = [first], segments[first][1]
+        unused.discard(first)
+        while node != segments[first][0]:
+            nxt = next(i for i in at[node] if i in unused)
+            unused.discard(nxt)
+            loop.append(nxt)
+            a, b = segments[nxt]
+            node = b if a == node else a
+        loops.append(loop)
+    return loops
+
+
+def _build_2d(facets, coords, has_capsule: bool) -> None:
+    """Lines of one element each along the chained boundary, plane surfaces."""
+    geo = gmsh.model.geo
+    groups: dict[int, list[int]] = {}
+
+    def outline(segments, tags):
+        """Geo points, lines and curve loops of a set of closed boundaries."""
+        lengths = {}
+        for a, b in segments.tolist():
+            h = float(np.linalg.norm(coords[a] - coords[b]))
+            for n in (a, b):
+                lengths[n] = min(lengths.get(n, h), h)
+        points = {n: geo.addPoint(*coords[n][:2], 0.0, lengths[n]) for n in lengths}
+        curve_loops = []
+        for loop in _loops(segments):
+            lines = []
+            node = segments[loop[0]][0]  # _loops walks from here
+            for i in loop:
+                a, b = segments[i]
+                start, end = (a, b) if a == node else (b, a)
+                line = geo.addLine(points[start], points[end])
+                geo.mesh.setTransfiniteCurve(line, 2)
+                groups.setdefault(("surface", tags[i]), []).append(line)
+                lines.append(line)
+                node = end
+            curve_loops.append(geo.addCurveLoop(lines))
+        return curve_loops
+
+    for body in RUDIMENTS:
+        surfaces = [s for s in SURFACES_OF[body] if s in facets]
+        segments = np.concatenate([facets[s] for s in surfaces])
+        tags = np.concatenate([[int(s)] * len(facets[s]) for s in surfaces])
+        groups[body] = [geo.addPlaneSurface(outline(segments, tags))]
+    if has_capsule:
+        outer = outline(facets[Surface.CAPSULE_OUTER], [int(Surface.CAPSULE_OUTER)] * len(facets[Surface.CAPSULE_OUTER]))
+        inner_segments = np.concatenate([facets[s] for b in RUDIMENTS for s in SURFACES_OF[b] if s in facets])
+        # The capsule's own copy of the rudiment outlines: fresh points.
+        holes = outline(inner_segments, [int(Surface.CAPSULE_INNER)] * len(inner_segments))
+        groups[Body.CAPSULE] = [geo.addPlaneSurface(outer + holes)]
+    geo.synchronize()
+    for key, entities in groups.items():
+        if isinstance(key, tuple):
+            gmsh.model.addPhysicalGroup(1, entities, tag=int(key[1]))
+        else:
+            gmsh.model.addPhysicalGroup(2, entities, tag=int(key))
+
+
+def remesh(jm: JointMesh, rank: int = 0) -> JointMesh:
+    """A new mesh of the joint in its current shape, on the same ranks."""
+    comm = jm.mesh.comm
+    facets, coords = _gather_boundary(jm, rank)
+    joint = jm.joint
+    with gmsh_session(comm, "remesh", rank):
+        if comm.rank == rank:
+            gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
+            gmsh.option.setNumber("Mesh.Algorithm", 6)
+            gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+            gmsh.option.setNumber("Mesh.Optimize", 1)
+            (_build_3d if joint.dim == 3 else _build_2d)(facets, coords, joint.capsule is not None)
+            gmsh.model.mesh.generate(joint.dim)
+        return distribute(joint, comm, rank)

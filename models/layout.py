@@ -41,6 +41,32 @@ def distal_axis(sagittal_deg: float, frontal_deg: float) -> np.ndarray:
     return np.array([-math.sin(t), math.cos(t) * math.sin(f), -math.cos(t) * math.cos(f)])
 
 
+def distal_rotation(sagittal_deg: float, frontal_deg: float) -> np.ndarray:
+    """The rotation that turns the aligned distal rudiment (axis -z) into the
+    pose: about +y by `sagittal_deg`, then about +x by `frontal_deg`."""
+    t, f = math.radians(sagittal_deg), math.radians(frontal_deg)
+    about_y = np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
+    about_x = np.array([[1, 0, 0], [0, math.cos(f), -math.sin(f)], [0, math.sin(f), math.cos(f)]])
+    return about_x @ about_y
+
+
+def pose_motion(start: Joint, target: Joint) -> tuple[np.ndarray, np.ndarray]:
+    """The rigid motion x -> Q x + t that takes the distal rudiment from the
+    pose of `start` to that of `target`: turned about its hemisphere centre,
+    which goes to where the target pose puts it. In the joint's dimension."""
+    Q = distal_rotation(target.sagittal_deg, target.frontal_deg) @ distal_rotation(
+        start.sagittal_deg, start.frontal_deg).T
+    centre = {}
+    for name, joint in (("start", start), ("target", target)):
+        f = _frames_3d(joint)[Body.DISTAL]
+        centre[name] = f.apex + f.radius_mm * f.axis
+    t = centre["target"] - Q @ centre["start"]
+    if start.dim == 3:
+        return Q, t
+    keep = [0, 2]
+    return Q[np.ix_(keep, keep)], t[keep]
+
+
 def _frames_3d(joint: Joint) -> dict[Body, Frame]:
     R, L, g = joint.rudiment.radius_mm, joint.rudiment.length_mm, joint.gap_mm
     z = np.array([0.0, 0.0, 1.0])

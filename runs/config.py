@@ -86,12 +86,12 @@ class Phase:
 @dataclass(frozen=True)
 class Growth:
     """density: "cubic" (the paper's polynomial) or "linear" (its fit);
-    weight_per_MPa: the mechanobiological weight w; xi_one_at: "joint" puts
+    weight_per_MPa: the mechanobiological weight w; xi_one_at: "articular" puts
     xi = 1 (highest density) at the articular end, "far" at the other."""
 
     density: str = "cubic"
     weight_per_MPa: float = 1.0
-    xi_one_at: str = "joint"
+    xi_one_at: str = "articular"
 
 
 @dataclass(frozen=True)
@@ -220,7 +220,7 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
     growth = Growth(
         density=_choice("growth.density", growth_table.get("density", "cubic"), ("cubic", "linear")),
         weight_per_MPa=_number("growth.weight_per_MPa", growth_table.get("weight_per_MPa", 1.0), 0.0),
-        xi_one_at=_choice("growth.xi_one_at", growth_table.get("xi_one_at", "joint"), ("joint", "far")))
+        xi_one_at=_choice("growth.xi_one_at", growth_table.get("xi_one_at", "articular"), ("articular", "far")))
     loading_table = data.get("loading", {})
     _only("loading", loading_table, {"indentation_mm"})
     loading = Loading(_number("loading.indentation_mm", loading_table.get("indentation_mm", 0.010),

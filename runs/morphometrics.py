@@ -2,9 +2,9 @@
 
 - Signed curvature of each articular surface at the sagittal midline (1/mm):
   positive convex (bulging towards the other rudiment), negative concave.
-  It is the curvature at the long axis of a quadratic fitted to the section
-  of the articular surface by the sagittal plane, within `half_width_mm` of
-  the axis. A hemisphere of radius R gives 1/R, a flat plate 0.
+  It is the curvature of a circle fitted to the section of the articular
+  surface by the sagittal plane, within `half_width_mm` of the long axis.
+  A hemisphere of radius R gives 1/R, a flat plate 0.
 - Volume, length (extent along the long axis) and width (extent across it in
   the sagittal plane) of each rudiment.
 - Epiphyseal volume posterior (x < 0) and anterior (x > 0) of the long axis,
@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import dolfinx
 import numpy as np
+import scipy.linalg
 import ufl
 from mpi4py import MPI
 
@@ -86,18 +87,36 @@ def midline_curvature(outline: np.ndarray, origin: np.ndarray, axis: np.ndarray,
                       half_width_mm: float) -> float:
     """Signed curvature (1/mm) at the axis line of an outline in the sagittal plane.
 
-    `origin` is a point of the axis line, `axis` points into the body."""
+    `origin` is a point of the axis line, `axis` points into the body. The
+    points within `half_width_mm` of the axis get a circle fitted to them
+    (Pratt's algebraic fit, which takes a straight line as a circle of zero
+    curvature, and is exact for a circle from three points up)."""
     a = axis / np.linalg.norm(axis)
     n = np.array([-a[1], a[0]])
     s, t = (outline - origin) @ a, (outline - origin) @ n
     near = np.abs(t) <= half_width_mm
-    if np.count_nonzero(near) < 7:
+    if np.count_nonzero(near) < 3:
         raise ValueError(f"only {np.count_nonzero(near)} outline points within {half_width_mm} mm of the axis; "
                          "widen half_width_mm or refine the mesh")
-    # Along the axis into the body, a convex cap is lowest at the axis. The
-    # quartic term takes up what a parabola would misread of a circle.
-    c2, c1, _ = np.polyfit(t[near], s[near], 4)[2:]
-    return float(2 * c2 / (1 + c1**2) ** 1.5)
+    # Centred and scaled for conditioning: F = A |p|^2 + B t + C s + D = 0.
+    t0, s0 = t[near].mean(), s[near].mean()
+    scale = half_width_mm
+    pt, ps = (t[near] - t0) / scale, (s[near] - s0) / scale
+    Z = np.column_stack([pt**2 + ps**2, pt, ps, np.ones_like(pt)])
+    N = np.array([[0, 0, 0, -2], [0, 1, 0, 0], [0, 0, 1, 0], [-2, 0, 0, 0]], dtype=float)
+    values, vectors = scipy.linalg.eig(Z.T @ Z, N)
+    values = np.real(values)
+    finite = np.isfinite(values) & (values > -1e-12 * np.abs(values[np.isfinite(values)]).max(initial=1.0))
+    A, B, C, D = np.real(vectors[:, np.flatnonzero(finite)[np.argmin(values[finite])]])
+    norm = np.sqrt(B**2 + C**2 - 4 * A * D)
+    A, B, C, D = A / norm, B / norm, C / norm, D / norm
+    # The circle's point on the axis line (t = 0), nearest the data.
+    ta = (0 - t0) / scale
+    roots = np.roots([A, C, A * ta**2 + B * ta + D]) if abs(A) > 1e-14 else np.array([-(B * ta + D) / C])
+    sa = np.real(roots[np.argmin(np.abs(roots - 0))])
+    # Convex (centre deeper in the body than the surface) when F grows outwards.
+    dF_ds = 2 * A * sa + C
+    return float(-2 * A * np.sign(dF_ds) / scale)
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,7 @@ from runs.morphometrics import midline_curvature, rudiment_shape
 @pytest.mark.parametrize("sign", [1, -1])
 def test_curvature_of_circular_arcs(radius, sign):
     """A convex arc (towards -axis) has curvature +1/R, a concave one -1/R,
-    whatever the orientation of the axis. The quartic fit over half a radius
-    leaves 0.4 % of the circle's higher terms (a parabola would leave 4 %)."""
+    whatever the orientation of the axis; the circle fit is exact for them."""
     t = np.linspace(-0.6 * radius, 0.6 * radius, 41)
     s = sign * (radius - np.sqrt(radius**2 - t**2))
     angle = 0.7
@@ -21,7 +20,7 @@ def test_curvature_of_circular_arcs(radius, sign):
     lateral = np.array([-axis[1], axis[0]])
     origin = np.array([0.3, -0.2])
     outline = origin + 1.5 * axis + np.outer(s, axis) + np.outer(t, lateral)
-    assert midline_curvature(outline, origin, axis, 0.5 * radius) == pytest.approx(sign / radius, rel=0.01)
+    assert midline_curvature(outline, origin, axis, 0.5 * radius) == pytest.approx(sign / radius, rel=1e-9)
 
 
 def test_straight_outline_is_flat():
@@ -31,7 +30,7 @@ def test_straight_outline_is_flat():
 
 
 def test_too_few_points_is_an_error():
-    outline = np.array([[0.0, 0.0], [0.1, 0.01], [5.0, 1.0]])
+    outline = np.array([[0.0, 0.0], [0.1, 0.01], [5.0, 1.0], [-3.0, 2.0]])
     with pytest.raises(ValueError, match="half_width_mm"):
         midline_curvature(outline, np.zeros(2), np.array([0, 1.0]), 0.2)
 

@@ -1,0 +1,326 @@
+"""Grow a joint step by step under a movement pattern (MODEL.md sections 2-4).
+
+    env/run mpirun -n 2 python3 -m runs.simulate hinge-2d [--out out] [--resume]
+
+One growth step:
+1. for each pose of the step's phase: turn the distal rudiment into the pose,
+   bring it along its axis to first touch, press it 10 um further, solve the
+   contact problem and keep sigma_h at the nodes; put the rudiment back;
+2. growth rate per node from the chondrocyte density and the mean sigma_h;
+3. grow: isotropic eigenstrain, free bodies; warp the mesh;
+4. realign the rudiments; remesh when the element quality falls too low;
+5. measure the shape, write fields, metrics and a checkpoint.
+
+The output folder holds config.toml and versions.json (what ran), metrics.csv
+(one row a step), fields/step-NNNN/ (XDMF for ParaView), checkpoint/ and
+state.json. Each step starts from the checkpoint on disk, so `--resume`
+after an interruption computes what an uninterrupted run does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import pathlib
+import shutil
+import time
+from dataclasses import dataclass
+
+import dolfinx
+import numpy as np
+from mpi4py import MPI
+
+import models
+from growth.density import DensityParameters, set_density
+from growth.eigenstrain import EigenstrainParameters, GrowthProblem
+from growth.law import GrowthLawParameters, Phase, biological_share, growth_rates
+from growth.realign import approach_distance, body_nodes, realign
+from growth.remesh import remesh
+from growth.warp import QualityParameters, mean_ratio, warp
+from models import Body, Surface
+from models.layout import pose_motion
+from runs import checkpoint
+from runs.config import ConfigError, RunConfig, load
+from runs.morphometrics import far_end_centre, rudiment_shape
+from solvers.contact import ContactSolver
+from solvers.elasticity import Material
+from solvers.loading import bring_into_contact
+
+RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
+CURVATURE_HALF_WIDTH = 0.5  # of the initial radius: the window of the midline fit
+
+
+class RunError(RuntimeError):
+    """The run cannot go on; the message says where and why."""
+
+
+@dataclass
+class Pose:
+    """What one load pose of one step gave."""
+
+    sigma_h: np.ndarray  # P1 nodal values, MPa
+    force_mN: float
+    peak_compression_MPa: float
+    contact_area_mm2: float
+    active_set_iterations: int
+    krylov_iterations: int
+
+
+def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) -> Pose:
+    """Solve the contact problem of one pose; the mesh is left as it was."""
+    mesh = jm.mesh
+    x0 = mesh.geometry.x.copy()
+    try:
+        Q, t = pose_motion(config.joint, config.joint_at(pose))
+        nodes = body_nodes(mesh, jm.cell_tags, Body.DISTAL)
+        gdim = mesh.geometry.dim
+        mesh.geometry.x[nodes, :gdim] = mesh.geometry.x[nodes, :gdim] @ Q.T + t
+        direction = -models.layout(config.joint_at(pose))[Body.DISTAL].axis
+        bring_into_contact(mesh, jm.cell_tags, jm.facet_tags, Body.DISTAL, Surface.DISTAL_ARTICULAR,
+                           Surface.PROXIMAL_ARTICULAR, direction)
+        cartilage = Material(models.CARTILAGE.E_MPa, models.CARTILAGE.nu)
+        solver = ContactSolver(mesh, jm.cell_tags, jm.facet_tags, {b: cartilage for b in RUDIMENTS},
+                               [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
+                               Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
+        result = solver.solve(config.loading.indentation_mm * direction, label=label)
+        sigma = result.sigma_h.x.array.copy()
+        owned = result.sigma_h.function_space.dofmap.index_map.size_local
+        peak = -mesh.comm.allreduce(float(sigma[:owned].min(initial=0.0)), op=MPI.MIN)
+        return Pose(sigma, 1e3 * float(np.linalg.norm(result.contact_force)), peak, result.contact_area_mm2,
+                    result.active_set_iterations, int(sum(result.krylov_iterations)))
+    finally:
+        mesh.geometry.x[:] = x0
+
+
+def current_frame(jm: models.JointMesh, body: Body, frame0: models.Frame) -> tuple[np.ndarray, np.ndarray, float]:
+    """Apex, axis and length of a grown rudiment: the axis is the initial one
+    (realignment keeps it), the length runs from the far end to the tip."""
+    mesh = jm.mesh
+    gdim = mesh.geometry.dim
+    axis = frame0.axis
+    far = far_end_centre(mesh, jm.facet_tags, body)
+    s = (far - mesh.geometry.x[body_nodes(mesh, jm.cell_tags, body), :gdim]) @ axis
+    length = mesh.comm.allreduce(float(s.max(initial=0.0)), op=MPI.MAX)
+    return far - length * axis, axis, length
+
+
+def write_fields(path: pathlib.Path, mesh, fields: dict[str, np.ndarray], W, step: int) -> None:
+    """The step's nodal fields, atomically, as one XDMF file per step folder."""
+    def write(tmp: pathlib.Path):
+        if mesh.comm.rank == 0:
+            tmp.mkdir(parents=True)
+        mesh.comm.barrier()
+        with dolfinx.io.XDMFFile(mesh.comm, str(tmp / "fields.xdmf"), "w") as xdmf:
+            xdmf.write_mesh(mesh)
+            for name, values in fields.items():
+                f = dolfinx.fem.Function(W, name=name)
+                f.x.array[:] = values
+                xdmf.write_function(f, float(step))
+        mesh.comm.barrier()
+
+    tmp = path.with_name(f".{path.name}.partial")
+    if mesh.comm.rank == 0 and tmp.exists():
+        shutil.rmtree(tmp)
+    write(tmp)
+    if mesh.comm.rank == 0:
+        if path.exists():
+            shutil.rmtree(path)
+        tmp.rename(path)
+    mesh.comm.barrier()
+
+
+def shape_columns(jm: models.JointMesh, frames0, radius0: float) -> dict:
+    row = {}
+    for body in RUDIMENTS:
+        apex, axis, length = current_frame(jm, body, frames0[body])
+        frame = models.Frame(apex, axis, length, frames0[body].radius_mm, frames0[body].shape)
+        shape = rudiment_shape(jm.mesh, jm.cell_tags, jm.facet_tags, body, frame, CURVATURE_HALF_WIDTH * radius0)
+        name = body.name.lower()
+        row.update({f"{name}_volume_mm3": shape.volume_mm3, f"{name}_length_mm": shape.length_mm,
+                    f"{name}_width_mm": shape.width_mm, f"{name}_curvature_per_mm": shape.curvature_per_mm,
+                    f"{name}_posterior_mm3": shape.posterior_epiphysis_mm3,
+                    f"{name}_anterior_mm3": shape.anterior_epiphysis_mm3})
+    return row
+
+
+def columns(config: RunConfig) -> list[str]:
+    poses = [p for p in config.poses]
+    cols = ["step", "phase"]
+    for p in poses:
+        cols += [f"pose_{p}_force_mN", f"pose_{p}_peak_compression_MPa", f"pose_{p}_contact_area_mm2",
+                 f"pose_{p}_active_set_iterations", f"pose_{p}_krylov_iterations"]
+    for b in RUDIMENTS:
+        n = b.name.lower()
+        cols += [f"{n}_volume_mm3", f"{n}_length_mm", f"{n}_width_mm", f"{n}_curvature_per_mm",
+                 f"{n}_posterior_mm3", f"{n}_anterior_mm3", f"{n}_biological_share"]
+    return cols + ["min_quality", "remeshed", "contact_s", "growth_s", "remesh_s", "output_s", "wall_s"]
+
+
+def write_metrics(path: pathlib.Path, cols: list[str], rows: list[dict]) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=cols, restval="", lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in row.items()})
+    checkpoint.write_text_atomically(path, buffer.getvalue())
+
+
+def read_metrics(path: pathlib.Path) -> list[dict]:
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def versions() -> dict:
+    import basix
+    import gmsh
+    import petsc4py
+    import ufl
+
+    return {"dolfinx": dolfinx.__version__, "basix": basix.__version__, "ufl": ufl.__version__,
+            "petsc4py": petsc4py.__version__, "gmsh": gmsh.__version__, "mpi_ranks": MPI.COMM_WORLD.size}
+
+
+def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: int | None = None,
+        comm: MPI.Comm = MPI.COMM_WORLD) -> list[dict]:
+    """Run (or resume) `config` into the folder `out`; returns the metrics rows."""
+    if config.joint.capsule is not None:
+        raise ConfigError("geometry.capsule = true is out of range: allowed false (the mechanics do not "
+                          "include rudiment-capsule contact yet)")
+    out = pathlib.Path(out)
+    state_path, metrics_path = out / "state.json", out / "metrics.csv"
+    state = checkpoint.read_state(state_path)
+    if state is not None and not resume:
+        raise RunError(f"{out} holds a run ({state['completed_steps']} steps done): pass --resume to go on "
+                       "from its last completed step, or choose another --out")
+    text = config.source.read_text() if config.source else json.dumps(config.name)
+    if state is not None and (out / "config.toml").read_text() != text:
+        raise RunError(f"{out}/config.toml differs from {config.source}: a resumed run must use its own configuration")
+    if comm.rank == 0:
+        (out / "checkpoint").mkdir(parents=True, exist_ok=True)
+        (out / "fields").mkdir(exist_ok=True)
+    comm.barrier()
+
+    frames0 = models.layout(config.joint)
+    radius0 = config.joint.rudiment.radius_mm
+    rest_direction = -frames0[Body.DISTAL].axis
+    cols = columns(config)
+    if state is None:
+        jm = models.create_mesh(config.joint, comm)
+        rest_approach = approach_distance(jm.mesh, jm.facet_tags, rest_direction)
+        checkpoint.save(jm, out / "checkpoint" / "step-0000.msh")
+        rows = [{"step": 0, "phase": "initial", **shape_columns(jm, frames0, radius0)}]
+        if comm.rank == 0:
+            checkpoint.write_text_atomically(out / "config.toml", text)
+            checkpoint.write_text_atomically(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
+            write_metrics(metrics_path, cols, rows)
+        state = {"completed_steps": 0, "rest_approach_mm": rest_approach, "mesh": "checkpoint/step-0000.msh"}
+        checkpoint.write_state(state_path, state, comm)
+    # Rows past the last completed step were written by a run stopped before
+    # its state: they are recomputed.
+    rows = [r for r in read_metrics(metrics_path) if int(r["step"]) <= state["completed_steps"]]
+
+    density = DensityParameters(profile=config.growth.density, xi_one_at=config.growth.xi_one_at)
+    law = GrowthLawParameters(weight_per_MPa=config.growth.weight_per_MPa)
+    eigen = EigenstrainParameters(E_MPa=models.CARTILAGE.E_MPa, nu=models.CARTILAGE.nu)
+    quality = QualityParameters()
+    last = config.steps if stop_after is None else min(config.steps, stop_after)
+    for step in range(state["completed_steps"] + 1, last + 1):
+        started = time.perf_counter()
+        jm = checkpoint.load(config.joint, out / state["mesh"], comm)
+        phase = config.phase_of_step(step)
+        row = {"step": step, "phase": phase.kind}
+
+        poses = {}
+        for name in phase.poses:
+            poses[name] = load_pose(jm, config, name, label=f"{config.name} step {step} pose {name}")
+            p = poses[name]
+            row.update({f"pose_{name}_force_mN": p.force_mN, f"pose_{name}_peak_compression_MPa": p.peak_compression_MPa,
+                        f"pose_{name}_contact_area_mm2": p.contact_area_mm2,
+                        f"pose_{name}_active_set_iterations": p.active_set_iterations,
+                        f"pose_{name}_krylov_iterations": p.krylov_iterations})
+        contact_done = time.perf_counter()
+
+        W = dolfinx.fem.functionspace(jm.mesh, ("Lagrange", 1))
+        cd = dolfinx.fem.Function(W, name="Cd")
+        for body in RUDIMENTS:
+            apex, axis, length = current_frame(jm, body, frames0[body])
+            set_density(cd, jm.cell_tags, int(body), apex, axis, length, density)
+        sigmas = []
+        for name, p in poses.items():
+            s = dolfinx.fem.Function(W)
+            s.x.array[:] = p.sigma_h
+            sigmas.append(s)
+        rates = growth_rates(cd, sigmas, Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC, law)
+        for body in RUDIMENTS:
+            row[f"{body.name.lower()}_biological_share"] = biological_share(rates, jm.cell_tags, int(body))
+        fields = {f"sigma_h_{name}_MPa": p.sigma_h for name, p in poses.items()}
+        if poses:
+            fields["sigma_h_mean_MPa"] = np.mean([p.sigma_h for p in poses.values()], axis=0)
+        fields.update(Cd_per_step=cd.x.array, growth_rate_biological=rates.biological.x.array,
+                      growth_rate_mechanical=rates.mechanical.x.array, growth_strain=rates.strain.x.array)
+        output_started = time.perf_counter()
+        write_fields(out / "fields" / f"step-{step:04d}", jm.mesh, fields, W, step)
+        output_s = time.perf_counter() - output_started
+
+        growth_started = time.perf_counter()
+        u = GrowthProblem(jm.mesh, jm.cell_tags, rates.strain, bodies=RUDIMENTS, params=eigen).solve()
+        reference = jm.mesh.geometry.x.copy()
+        warp(jm.mesh, u)
+        realign(jm.mesh, jm.cell_tags, jm.facet_tags, reference, rest_direction, state["rest_approach_mm"])
+        worst = comm.allreduce(float(mean_ratio(jm.mesh).min(initial=1.0)), op=MPI.MIN)
+        growth_s = time.perf_counter() - growth_started
+
+        remesh_started = time.perf_counter()
+        remeshed = worst < quality.remesh_below
+        if remeshed:
+            jm = remesh(jm)
+        remesh_s = time.perf_counter() - remesh_started
+
+        output_started = time.perf_counter()
+        row.update(shape_columns(jm, frames0, radius0))
+        mesh_name = f"checkpoint/step-{step:04d}.msh"
+        checkpoint.save(jm, out / mesh_name)
+        row.update(min_quality=worst, remeshed=int(remeshed), contact_s=contact_done - started,
+                   growth_s=growth_s, remesh_s=remesh_s,
+                   output_s=output_s + time.perf_counter() - output_started,
+                   wall_s=time.perf_counter() - started)
+        rows.append(row)
+        if comm.rank == 0:
+            write_metrics(metrics_path, cols, rows)
+        # Written last: a step counts as done only once all of it is on disk.
+        state = dict(state, completed_steps=step, mesh=mesh_name)
+        checkpoint.write_state(state_path, state, comm)
+        if comm.rank == 0:
+            forces = ", ".join(f"{n} {p.force_mN:.3f} mN" for n, p in poses.items()) or "no load"
+            print(f"[{config.name}] step {step}/{config.steps} {phase.kind}: {forces}; "
+                  f"biological share {row['proximal_biological_share']:.3f}/{row['distal_biological_share']:.3f}; "
+                  f"curvature {row['proximal_curvature_per_mm']:.3f}/{row['distal_curvature_per_mm']:.3f} 1/mm; "
+                  f"{row['wall_s']:.1f} s", flush=True)
+    return read_metrics(metrics_path)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("config", help="a configuration name from runs/ (e.g. hinge-2d) or a path")
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out"),
+                        help="parent folder; the run writes into OUT/<name>")
+    parser.add_argument("--resume", action="store_true", help="continue from the last completed step")
+    parser.add_argument("--stop-after", type=int, default=None, help="stop after this step (for tests)")
+    args = parser.parse_args(argv)
+    comm = MPI.COMM_WORLD
+    try:
+        config = load(args.config)
+        run(config, args.out / config.name, resume=args.resume, stop_after=args.stop_after, comm=comm)
+    except (ConfigError, RunError) as error:
+        if comm.rank == 0:
+            print(f"error: {error}", flush=True)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,70 @@
+"""The growth simulation end to end on fast 2D cases: outcomes, resume, errors."""
+
+import pathlib
+
+import pytest
+
+from runs import config as run_config
+from runs.config import ConfigError
+from runs.simulate import RunError, run
+
+TIMING = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
+
+
+def configuration(kind="hinge", phases=None, poses=None, **geometry):
+    data = {
+        "name": f"test-{kind}",
+        "geometry": {"kind": kind, "dim": 2, "capsule": False, "mesh": "coarse", **geometry},
+        "poses": poses or {"45": {"sagittal_deg": 45.0}},
+        "phases": phases or [{"kind": "biological", "steps": 3}],
+    }
+    return run_config.parse(data)
+
+
+def numbers(rows):
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+
+
+def test_biological_growth_keeps_surfaces_convex_and_grows(comm, shared_tmp_path):
+    rows = run(configuration(), shared_tmp_path / "bio", comm=comm)
+    assert [int(r["step"]) for r in rows] == [0, 1, 2, 3]
+    for body in ("proximal", "distal"):
+        volumes = [float(r[f"{body}_volume_mm3"]) for r in rows]
+        assert all(b > a for a, b in zip(volumes, volumes[1:]))
+        # Cd <= 1.01 k per step with k = 11e-3: at most 1.1 % linear strain a step.
+        assert volumes[-1] / volumes[0] < (1 + 3 * 0.0112) ** 2
+        assert all(float(r[f"{body}_curvature_per_mm"]) > 0 for r in rows)
+        assert all(float(r[f"{body}_biological_share"]) == 1.0 for r in rows[1:])
+
+
+def test_resume_equals_an_uninterrupted_run(comm, shared_tmp_path):
+    config = configuration()
+    whole = run(config, shared_tmp_path / "whole", comm=comm)
+    part = shared_tmp_path / "part"
+    first = run(config, part, stop_after=1, comm=comm)
+    assert len(first) == 2
+    with pytest.raises(RunError, match="--resume"):
+        run(config, part, comm=comm)
+    resumed = run(config, part, resume=True, comm=comm)
+    assert numbers(resumed) == numbers(whole)
+
+
+def test_rows_past_the_state_are_recomputed(comm, shared_tmp_path):
+    """A run stopped after writing a step's metrics but before its state."""
+    import json
+
+    config = configuration()
+    out = shared_tmp_path / "stopped"
+    whole = run(config, out, comm=comm)
+    comm.barrier()
+    if comm.rank == 0:
+        state = json.loads((out / "state.json").read_text())
+        state.update(completed_steps=2, mesh="checkpoint/step-0002.msh")
+        (out / "state.json").write_text(json.dumps(state))
+    comm.barrier()
+    assert numbers(run(config, out, resume=True, comm=comm)) == numbers(whole)
+
+
+def test_capsule_in_the_mechanics_is_refused(comm, shared_tmp_path):
+    with pytest.raises(ConfigError, match=r"^geometry\.capsule = true .* allowed false"):
+        run(configuration(capsule=True), shared_tmp_path / "capsule", comm=comm)

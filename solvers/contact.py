@@ -41,7 +41,7 @@ class ContactParameters:
     max_active_set_iterations: int = 30
     # Points at the rim of the contact zone, with pressure ~ 0, may flip state forever;
     # the set counts as settled when at most this fraction of the active points change.
-    active_set_tolerance: float = 0.01
+    active_set_tolerance: float = 0.002
     # Rebuild the preconditioner only when more than this fraction of points changed state.
     preconditioner_rebuild_fraction: float = 0.05
     quadrature_degree: int = 4
@@ -77,6 +77,7 @@ class ContactResult:
     contact_area_mm2: float
     max_penetration_mm: float
     peak_pressure_mpa: float
+    pressure_mpa: np.ndarray  # per pair of this rank (solver.pairs), for post-processing
     active_set_iterations: int
     krylov_iterations: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
@@ -176,8 +177,7 @@ class ContactSolver:
             N = P.coeffs[q]
             self.K.setValues(P.dofs[q], P.dofs[q], scale[q] * np.outer(N, N), addv=PETSc.InsertMode.ADD)
         self.K.assemble()
-        with self.b.localForm() as local:
-            local.set(0.0)
+        self.b.set(0.0)
         load = (P.weights * (multiplier - P.penalty * P.gap0))[active, None] * P.coeffs[active]
         self.b.setValues(P.dofs[active].ravel(), load.ravel(), addv=PETSc.InsertMode.ADD)
         self.b.assemble()
@@ -190,8 +190,7 @@ class ContactSolver:
         imap, bs = self.V.dofmap.index_map, self.V.dofmap.index_map_bs
         owned = []
         for bc in bcs:
-            dofs, first_ghost = bc.dof_indices()
-            dofs = dofs[:first_ghost]
+            dofs = self._owned(bc)
             owned.append(bs * imap.local_to_global(dofs // bs) + dofs % bs)
         rows = np.unique(np.concatenate(owned)).astype(PETSc.IntType)
         self.K.zeroRowsColumns(rows, 1.0, x.x.petsc_vec, self.b)
@@ -238,12 +237,12 @@ class ContactSolver:
                        and (not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale))
             if monitor is not None:
                 monitor(iteration, krylov[-1], changed, n_active, penetration)
+            if settled:
+                break
             if p.augmented_lagrangian:
                 multiplier = np.where(active & new_active, trial, 0.0)
             self.ksp.getPC().setReusePreconditioner(changed <= p.preconditioner_rebuild_fraction * n_active)
             active = new_active
-            if settled:
-                break
         else:
             raise ActiveSetError(
                 f"contact active set did not settle for load case {label!r}: after iteration "
@@ -251,7 +250,9 @@ class ContactSolver:
                 f"(allowed {p.penetration_rtol * scale:.3e} mm)"
             )
         t0 = time.perf_counter()
-        pressure = np.maximum(trial, 0.0)
+        # The pressure of the state solved for: points that would join at a settled
+        # iteration (within active_set_tolerance) carry none.
+        pressure = np.where(active, np.maximum(trial, 0.0), 0.0)
         result = self._result(pressure, penetration, iteration, krylov)
         result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,
                               postprocess_s=time.perf_counter() - t0)
@@ -264,16 +265,20 @@ class ContactSolver:
         force = comm.allreduce(local + np.zeros(self.V.mesh.geometry.dim), op=MPI.SUM)
         area = comm.allreduce(float(P.weights[pressure > 0].sum()), op=MPI.SUM)
         peak = comm.allreduce(float(pressure.max(initial=0.0)), op=MPI.MAX)
-        return ContactResult(self.u, sigma_h, force, self.reaction(), area, penetration, peak,
+        return ContactResult(self.u, sigma_h, force, self.reaction(), area, penetration, peak, pressure,
                              iterations, krylov, dofs=self.V.dofmap.index_map.size_global * self.V.dofmap.index_map_bs)
+
+    def _owned(self, bc):
+        """Owned unrolled dofs of a condition (dof_indices' ghost offset is not in unrolled units)."""
+        dofs, _ = bc.dof_indices()
+        return dofs[dofs < self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs]
 
     def reaction(self):
         """Force of the support on the clamped surface, from the elastic internal forces."""
         r = petsc.assemble_vector(self._internal_force)
         r.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         bc = dirichlet(self.V, self.facet_tags, self.fixed_tag, np.zeros(self.V.mesh.geometry.dim))
-        dofs, first_ghost = bc.dof_indices()
-        dofs = dofs[:first_ghost]
+        dofs = self._owned(bc)
         bs = self.V.dofmap.index_map_bs
         values = r.getArray(readonly=True)[dofs]
         local = np.array([values[dofs % bs == k].sum() for k in range(bs)])

@@ -26,7 +26,6 @@ _DEFAULTS = {
         "mg_levels_ksp_type": "chebyshev",
         "mg_levels_pc_type": "jacobi",
         "mg_levels_ksp_max_it": 3,
-        "mg_levels_esteig_ksp_type": "cg",
     },
     "naive_gamg": {"ksp_type": "cg", "pc_type": "gamg"},
     "mumps": {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},

@@ -69,9 +69,13 @@ def facet_vertices(mesh, facet_tags, tag):
     fdim = mesh.topology.dim - 1
     facets = facet_tags.find(int(tag))
     facets = facets[facets < mesh.topology.index_map(fdim).size_local]
-    nodes = dmesh.entities_to_geometry(mesh, fdim, facets)
-    local = mesh.geometry.x[nodes][:, :, : mesh.geometry.dim]
-    return np.concatenate(mesh.comm.allgather(local.reshape(-1, fdim + 1, mesh.geometry.dim)))
+    mesh.topology.create_connectivity(fdim, mesh.topology.dim)
+    gdim = mesh.geometry.dim
+    if len(facets):
+        local = mesh.geometry.x[dmesh.entities_to_geometry(mesh, fdim, facets)][:, :, :gdim]
+    else:  # entities_to_geometry faults on an empty list
+        local = np.zeros((0, fdim + 1, gdim))
+    return np.concatenate(mesh.comm.allgather(local))
 
 
 def _ray_hits(points, facets, d):

@@ -197,6 +197,11 @@ def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_
     mf, bary, dist = closest_points(x, master)
     keep = np.repeat((dist <= search_radius_mm).reshape(-1, n_q).all(axis=1), n_q) if len(x) else dist > 0
     x, w, sf, mf, bary = x[keep], w[keep], sf[keep], mf[keep], bary[keep]
+    gdim = mesh.geometry.dim
+    if len(x) == 0:  # no slave facet of this rank near the master; collectives are behind us
+        empty = np.zeros(0)
+        return Pairs(empty, np.zeros((0, gdim)), empty, np.zeros((0, gdim)), empty,
+                     np.zeros((0, 0), dtype=PETSc.IntType), np.zeros((0, 0)))
     xm = np.einsum("pv,pvd->pd", bary, master.vertices[mf])
     normal = np.einsum("pv,pvd->pd", bary, master.vertex_normals()[mf])
     normal /= np.linalg.norm(normal, axis=1)[:, None] if len(normal) else 1.0

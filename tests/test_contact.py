@@ -1,0 +1,119 @@
+"""Contact solver: flat on flat, equilibrium, bodies apart, 1 vs 2 ranks, errors."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from models.tags import Body, Surface
+from solvers import loading
+from solvers.contact import ActiveSetError, ContactParameters, ContactSolver
+from solvers.elasticity import CARTILAGE
+from solvers.linear import LinearSolverParameters
+from solvers.output import write_xdmf
+from solvers.stress import extremes
+from tests import hertz_geometries
+
+INDENTATION_MM = 0.01
+PAIRS = [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)]
+MATERIALS = {Body.PROXIMAL: CARTILAGE, Body.DISTAL: CARTILAGE}
+
+
+def _down(dim):
+    d = np.zeros(dim)
+    d[-1] = -1.0
+    return d
+
+
+def _solver(mesh, cells, facets, touch=True, **kwargs):
+    if touch:
+        loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
+                                   Surface.PROXIMAL_ARTICULAR, _down(mesh.geometry.dim))
+    return ContactSolver(mesh, cells, facets, MATERIALS, PAIRS, Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED,
+                         **kwargs)
+
+
+def _interior_values(field, mesh, half_width, axial_range):
+    """Nodal values in the middle of the blocks: away from the clamped ends, from the lateral
+    edges, and from the interface, where the pressure transfer between the non-matching facets
+    by slave-side quadrature ripples sigma_h by ~2 % over one element."""
+    W = field.function_space
+    n = W.dofmap.index_map.size_local
+    x = W.tabulate_dof_coordinates()[:n, : mesh.geometry.dim]
+    axial = np.abs(x[:, -1])
+    inside = (axial >= axial_range[0]) & (axial <= axial_range[1]) & (np.abs(x[:, :-1]) < 0.6 * half_width).all(axis=1)
+    return np.concatenate(mesh.comm.allgather(field.x.array[:n][inside]))
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_flat_on_flat(comm, dim, shared_tmp_path):
+    """Frictionless, so the blocks slide apart laterally: away from the clamped ends the state is
+    uniaxial, sigma_h = sigma_axial / 3 in 3D and (1 + nu) sigma_axial / 3 in plane strain."""
+    half_width, height = 0.5, 3.0
+    mesh, cells, facets = hertz_geometries.flat_on_flat(comm, dim, half_width, height)
+    solver = _solver(mesh, cells, facets)
+    result = solver.solve(INDENTATION_MM * _down(dim), label=f"flat on flat {dim}D")
+    area = (2 * half_width) ** (dim - 1)
+    axial = -result.contact_force[-1] / area
+    nu = CARTILAGE.poisson_ratio
+    expected = axial / 3 if dim == 3 else (1 + nu) * axial / 3
+    values = _interior_values(result.sigma_h, mesh, half_width, axial_range=(0.1, 0.5 * height))
+    spread = np.abs(values / expected - 1).max()
+    print(f"\nflat {dim}D: sigma_h spread {spread:.2e}, penetration {result.max_penetration_mm / INDENTATION_MM:.2e}")
+    assert spread < 0.01
+    assert result.max_penetration_mm <= 0.01 * INDENTATION_MM
+    assert abs(result.contact_force[:-1]).max() < 1e-6 * abs(result.contact_force[-1])
+    write_xdmf(shared_tmp_path / f"flat{dim}.xdmf", result.u, result.sigma_h, cells, facets)
+    assert (shared_tmp_path / f"flat{dim}.xdmf").exists()
+
+
+@pytest.mark.parametrize("build", [hertz_geometries.flat_on_flat, hertz_geometries.sphere_on_sphere])
+def test_equilibrium(comm, build):
+    """The support reaction (from the elastic stresses) balances the contact force (from the pressures)."""
+    mesh, cells, facets = build(comm, dim=2)
+    result = _solver(mesh, cells, facets).solve(INDENTATION_MM * _down(2), label=build.__name__)
+    assert np.linalg.norm(result.reaction - result.contact_force) < 0.01 * np.linalg.norm(result.contact_force)
+    assert result.contact_force[-1] > 0
+
+
+def test_bodies_apart(comm):
+    """Load smaller than the gap: no contact, the distal block moves rigidly, no stress anywhere."""
+    mesh, cells, facets = hertz_geometries.flat_on_flat(comm, dim=3, gap_mm=0.05)
+    result = _solver(mesh, cells, facets, touch=False).solve(0.5 * 0.05 * _down(3), label="apart")
+    assert np.all(result.contact_force == 0.0)
+    assert result.contact_area_mm2 == 0.0
+    lo, hi = extremes(result.sigma_h)
+    assert max(abs(lo), abs(hi)) < 1e-10 * CARTILAGE.young_modulus_mpa
+
+
+def _hertz_2d(comm):
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=2, h_contact_mm=0.01, zone_mm=0.1)
+    linear = LinearSolverParameters(rtol=1e-12, options_prefix="ranks_")
+    result = _solver(mesh, cells, facets, linear_parameters=linear).solve(INDENTATION_MM * _down(2))
+    lo, hi = extremes(result.sigma_h)
+    return result.contact_force[-1], max(abs(lo), abs(hi))
+
+
+def test_one_and_two_ranks_agree(comm):
+    """A COMM_WORLD solve on 2 ranks against a COMM_SELF solve of the same mesh on rank 0."""
+    if comm.size == 1:
+        pytest.skip("needs mpirun -n 2")
+    parallel = _hertz_2d(comm)
+    serial = _hertz_2d(MPI.COMM_SELF) if comm.rank == 0 else None
+    serial = comm.bcast(serial, root=0)
+    assert parallel[0] == pytest.approx(serial[0], rel=1e-6)
+    assert parallel[1] == pytest.approx(serial[1], rel=1e-6)
+
+
+def test_active_set_cap_names_case_and_iteration(comm):
+    mesh, cells, facets = hertz_geometries.sphere_on_sphere(comm, dim=2)
+    solver = _solver(mesh, cells, facets, parameters=ContactParameters(max_active_set_iterations=1,
+                                                                       initial_overlap_fraction=0.0))
+    with pytest.raises(ActiveSetError, match=r"'pose 7'.*iteration 1.*penetration"):
+        solver.solve(INDENTATION_MM * _down(2), label="pose 7")
+
+
+@pytest.mark.parametrize("key,value", [("penalty_factor", -1.0), ("max_active_set_iterations", 0),
+                                       ("penetration_rtol", 2.0), ("search_radius_mm", 0.0)])
+def test_parameters_are_validated(key, value):
+    with pytest.raises(ValueError, match=key):
+        ContactParameters(**{key: value})

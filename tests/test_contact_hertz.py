@@ -1,0 +1,106 @@
+"""Hertz contact of two deformable bodies: sphere on sphere and sphere on plane.
+
+Hertz is a half-space theory: its approach is that of points far away, which a
+finite body does not have. So the indentation is measured where the theory is
+still accurate and the FE mesh is well resolved: between the two points on
+the axis at depth d = 3a (a the Hertz contact radius) in each body, and
+compared with the Hertz prediction of that approach, sum_i u_i(0) - u_i(d),
+where u_i(z) is the axial displacement under the Hertz pressure from the
+Boussinesq solution. The contact radius and peak pressure come from a least
+squares fit of p^2 = p0^2 (1 - r^2/a^2) to the facet pressures: the facet
+pressures scatter by ~10 % about the profile, the fit does not.
+"""
+
+import numpy as np
+import pytest
+from dolfinx import geometry
+from mpi4py import MPI
+from scipy.integrate import quad
+from scipy.optimize import brentq
+
+from models.tags import Body, Surface
+from solvers import loading
+from solvers.contact import ContactSolver
+from solvers.elasticity import Material
+from tests import hertz_geometries
+
+RADIUS_MM = 1.0
+INDENTATION_MM = 0.005  # delta / R = 0.5 %
+DOWN = np.array([0.0, 0.0, -1.0])
+
+
+def _axial_hertz(force, depth, E, nu, E_star, R_star):
+    """Axial displacement at depth under the Hertz pressure (Boussinesq integral)."""
+    a = (3 * force * R_star / (4 * E_star)) ** (1 / 3)
+    p0 = 3 * force / (2 * np.pi * a**2)
+    mu = E / (2 * (1 + nu))
+
+    def ring(r):
+        s = np.hypot(r, depth)
+        kernel = depth**2 / s**3 + 2 * (1 - nu) / s
+        return p0 * np.sqrt(max(0.0, 1 - (r / a) ** 2)) * kernel * r / (2 * mu)
+
+    return quad(ring, 0, a, limit=200)[0]
+
+
+def _probe(mesh, u, points):
+    """u at points, from whichever rank holds them."""
+    tree = geometry.bb_tree(mesh, mesh.topology.dim)
+    cells = geometry.compute_colliding_cells(mesh, geometry.compute_collisions_points(tree, points), points)
+    values, found = np.zeros((len(points), 3)), np.zeros(len(points))
+    for i in range(len(points)):
+        if len(cells.links(i)):
+            values[i], found[i] = u.eval(points[i], cells.links(i)[:1]), 1
+    comm = mesh.comm
+    return comm.allreduce(values, op=MPI.SUM) / comm.allreduce(found, op=MPI.SUM)[:, None]
+
+
+def _fit(r, p, a_guess):
+    """p0 and a from the facets inside 0.8 a (the rim is smeared over a facet)."""
+    inner = (p > 0) & (r < 0.8 * a_guess)
+    c1, c0 = np.polyfit(r[inner] ** 2, p[inner] ** 2, 1)
+    return np.sqrt(c0), np.sqrt(-c0 / c1)
+
+
+def _solve(comm, build, nu):
+    mesh, cells, facets = build(comm=comm, dim=3, radius_mm=RADIUS_MM, h_contact_mm=0.01, zone_mm=0.075)
+    loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
+                               Surface.PROXIMAL_ARTICULAR, DOWN)
+    material = Material(1.1, nu)
+    solver = ContactSolver(mesh, cells, facets, {Body.PROXIMAL: material, Body.DISTAL: material},
+                           [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
+                           Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
+    return mesh, solver, solver.solve(INDENTATION_MM * DOWN, label=f"{build.__name__} nu={nu}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("nu", [0.49, 0.3])
+@pytest.mark.parametrize("build,R_star", [(hertz_geometries.sphere_on_sphere, RADIUS_MM / 2),
+                                          (hertz_geometries.sphere_on_plane, RADIUS_MM)])
+def test_hertz(comm, build, R_star, nu):
+    mesh, solver, result = _solve(comm, build, nu)
+    E = 1.1
+    E_star = 1 / (2 * (1 - nu**2) / E)
+    force = result.contact_force[2]
+    a_hertz = (3 * force * R_star / (4 * E_star)) ** (1 / 3)
+    p0_hertz = 3 * force / (2 * np.pi * a_hertz**2)
+
+    depth = 3 * a_hertz
+    u = _probe(mesh, result.u, np.array([[0, 0, -depth], [0, 0, depth]]))
+    approach = u[0, 2] - u[1, 2]
+
+    def predicted(f):
+        return 2 * (_axial_hertz(f, 0.0, E, nu, E_star, R_star) - _axial_hertz(f, depth, E, nu, E_star, R_star))
+
+    force_hertz = brentq(lambda f: predicted(f) - approach, 1e-3 * force, 1e3 * force)
+
+    r = np.concatenate(comm.allgather(np.linalg.norm(solver.pairs.centre[:, :2], axis=1)))
+    p = np.concatenate(comm.allgather(result.pressure_mpa))
+    p0_fit, a_fit = _fit(r, p, a_hertz)
+    errors = {"force": force / force_hertz - 1, "radius": a_fit / a_hertz - 1, "peak": p0_fit / p0_hertz - 1,
+              "raw peak": result.peak_pressure_mpa / p0_hertz - 1}
+    print(f"\n{build.__name__} nu={nu}: " + ", ".join(f"{k} {v:+.2%}" for k, v in errors.items()))
+    assert abs(errors["force"]) < 0.05
+    assert abs(errors["radius"]) < 0.10
+    assert abs(errors["peak"]) < 0.10
+    assert INDENTATION_MM / RADIUS_MM <= 0.02

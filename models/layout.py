@@ -73,19 +73,22 @@ def _frames_3d(joint: Joint) -> dict[Body, Frame]:
     a = distal_axis(joint.sagittal_deg, joint.frontal_deg)
     if joint.kind == "ball_and_socket":
         proximal = Frame(np.array([0, 0, g / 2]), z, joint.plate.thickness_mm, joint.plate.radius_mm, "plate")
-        # For any tilt below 90 degrees the top of the distal cap is its point
-        # nearest the plate.
-        centre = np.array([0, 0, -g / 2 - R])
+        # The distal axis passes through the centre of the plate's face, so a
+        # load along it presses towards that centre and the contact moves
+        # across the plate with the pose; the top of the distal cap, its point
+        # nearest the plate, stays the gap below it.
+        centre = proximal.apex + (R + g) / float(-a @ z) * a
     else:
         proximal = Frame(np.array([0, 0, g / 2]), z, L, R, "rudiment")
-        # The distal hemisphere centre stays on the proximal axis. Once the
-        # direction to the proximal centre leaves the distal cap (angle beyond
-        # 90 degrees) the nearest distal points are on its shaft: move it away
-        # until the shaft clears the proximal cap by the gap.
-        cos_beta = float(a @ z)
+        # The distal rudiment turns about the proximal hemisphere centre, its
+        # axis through that centre, so that a load along its axis presses its
+        # cap onto the proximal rudiment in every pose. Past 90 degrees its cap
+        # faces the proximal shaft, not the proximal cap: it stays the gap
+        # away from that cylinder.
         reach = 2 * R + g
-        distance = reach if cos_beta <= 0 else reach / math.sqrt(1 - cos_beta**2)
-        centre = proximal.apex + R * z - distance * z
+        rise = float(a @ z)
+        distance = reach if rise <= 0 else reach / math.sqrt(1 - rise**2)
+        centre = proximal.apex + R * z + distance * a
     distal = Frame(centre - R * a, a, L, R, "rudiment")
     return {Body.PROXIMAL: proximal, Body.DISTAL: distal}
 

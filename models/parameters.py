@@ -142,9 +142,11 @@ class Joint:
     `sagittal_deg` rotates the distal rudiment in the sagittal (x-z) plane:
     0 is aligned with the proximal rudiment, positive swings its shaft towards
     -x (posterior), as in flexion. `frontal_deg` rotates it in the frontal
-    (y-z) plane (ball and socket only, 3D only). The distal hemisphere centre
-    stays on the proximal axis, as far from the proximal rudiment as leaves
-    exactly `gap_mm` between the bodies.
+    (y-z) plane (ball and socket only, 3D only). In the hinge and paralysis
+    the distal rudiment turns about the proximal hemisphere centre, its axis
+    through it, as far away as leaves exactly `gap_mm` between the bodies; in
+    the ball and socket its axis passes through the centre of the plate's
+    face, its cap `gap_mm` below the plate.
     """
 
     kind: str = "hinge"

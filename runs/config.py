@@ -87,11 +87,15 @@ class Phase:
 class Growth:
     """density: "cubic" (the paper's polynomial) or "linear" (its fit);
     weight_per_MPa: the mechanobiological weight w; xi_one_at: "articular" puts
-    xi = 1 (highest density) at the articular end, "far" at the other."""
+    xi = 1 (highest density) at the articular end, "far" at the other;
+    biological_share: instead of w, the biological share of growth the run
+    should have (the paper keeps it at 0.75-0.85): w is then set once, on the
+    first loaded step, so that both rudiments together have this share."""
 
     density: str = "cubic"
     weight_per_MPa: float = 1.0
     xi_one_at: str = "articular"
+    biological_share: float | None = None
 
 
 @dataclass(frozen=True)
@@ -217,10 +221,15 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
 
     growth_table = data.get("growth", {})
     _only("growth", growth_table, {f.name for f in dataclasses.fields(Growth)})
+    if "weight_per_MPa" in growth_table and "biological_share" in growth_table:
+        _fail("growth.biological_share", growth_table["biological_share"],
+              "only without growth.weight_per_MPa (the share sets the weight)")
+    share = growth_table.get("biological_share")
     growth = Growth(
         density=_choice("growth.density", growth_table.get("density", "cubic"), ("cubic", "linear")),
         weight_per_MPa=_number("growth.weight_per_MPa", growth_table.get("weight_per_MPa", 1.0), 0.0),
-        xi_one_at=_choice("growth.xi_one_at", growth_table.get("xi_one_at", "articular"), ("articular", "far")))
+        xi_one_at=_choice("growth.xi_one_at", growth_table.get("xi_one_at", "articular"), ("articular", "far")),
+        biological_share=None if share is None else _number("growth.biological_share", share, 0.0, 1.0, low_open=True))
     loading_table = data.get("loading", {})
     _only("loading", loading_table, {"indentation_mm"})
     loading = Loading(_number("loading.indentation_mm", loading_table.get("indentation_mm", 0.010),

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import dolfinx
 import numpy as np
+import ufl
 from mpi4py import MPI
 
 import models
@@ -131,6 +132,20 @@ def write_fields(path: pathlib.Path, mesh, fields: dict[str, np.ndarray], W, ste
     mesh.comm.barrier()
 
 
+def calibrated_weight(cd, sigmas, phase: Phase, cell_tags, share: float) -> float:
+    """The weight w that gives both rudiments together the biological share
+    `share`: with B = int |eps_b| and M = int |eps_m| at w = 1, the share is
+    B / (B + w M)."""
+    unit = growth_rates(cd, sigmas, phase, GrowthLawParameters(weight_per_MPa=1.0))
+    mesh = cd.function_space.mesh
+    dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)(tuple(int(b) for b in RUDIMENTS))
+    B, M = (mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(abs(f) * dx)), op=MPI.SUM)
+            for f in (unit.biological, unit.mechanical))
+    if not M > 0:
+        raise RunError("growth.biological_share cannot be met: the first loaded step has no mechanical stimulus")
+    return B * (1 - share) / (share * M)
+
+
 def shape_columns(jm: models.JointMesh, frames0, radius0: float) -> dict:
     row = {}
     for body in RUDIMENTS:
@@ -155,7 +170,7 @@ def columns(config: RunConfig) -> list[str]:
         n = b.name.lower()
         cols += [f"{n}_volume_mm3", f"{n}_length_mm", f"{n}_width_mm", f"{n}_curvature_per_mm",
                  f"{n}_posterior_mm3", f"{n}_anterior_mm3", f"{n}_biological_share"]
-    return cols + ["min_quality", "remeshed", "contact_s", "growth_s", "remesh_s", "output_s", "wall_s"]
+    return cols + ["weight_per_MPa", "min_quality", "remeshed", "contact_s", "growth_s", "remesh_s", "output_s", "wall_s"]
 
 
 def write_metrics(path: pathlib.Path, cols: list[str], rows: list[dict]) -> None:
@@ -224,7 +239,6 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
     rows = [r for r in read_metrics(metrics_path) if int(r["step"]) <= state["completed_steps"]]
 
     density = DensityParameters(profile=config.growth.density, xi_one_at=config.growth.xi_one_at)
-    law = GrowthLawParameters(weight_per_MPa=config.growth.weight_per_MPa)
     eigen = EigenstrainParameters(E_MPa=models.CARTILAGE.E_MPa, nu=models.CARTILAGE.nu)
     quality = QualityParameters()
     last = config.steps if stop_after is None else min(config.steps, stop_after)
@@ -254,7 +268,13 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
             s = dolfinx.fem.Function(W)
             s.x.array[:] = p.sigma_h
             sigmas.append(s)
-        rates = growth_rates(cd, sigmas, Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC, law)
+        kind = Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC
+        if sigmas and config.growth.biological_share is not None and "weight_per_MPa" not in state:
+            state["weight_per_MPa"] = calibrated_weight(cd, sigmas, kind, jm.cell_tags,
+                                                        config.growth.biological_share)
+        law = GrowthLawParameters(weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa))
+        row["weight_per_MPa"] = law.weight_per_MPa
+        rates = growth_rates(cd, sigmas, kind, law)
         for body in RUDIMENTS:
             row[f"{body.name.lower()}_biological_share"] = biological_share(rates, jm.cell_tags, int(body))
         fields = {f"sigma_h_{name}_MPa": p.sigma_h for name, p in poses.items()}

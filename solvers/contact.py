@@ -82,6 +82,8 @@ class ContactResult:
     krylov_iterations: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
     dofs: int = 0
+    active: np.ndarray = None  # final active set and multipliers, per pair of this rank
+    multiplier: np.ndarray = None
 
 
 class ContactSolver:
@@ -117,6 +119,7 @@ class ContactSolver:
         self.b = self.K.createVecLeft()
         self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)
         self._loaded_body_dofs = self._dofs_of_body_with(cell_tags, loaded_tag)
+        self._idle_rows = self._rows_without_material(cell_tags, materials)
         self.setup_times = {"pairing_s": t1 - t0, "elastic_assembly_s": time.perf_counter() - t1}
 
     def _with_coupling_pattern(self, A):
@@ -148,6 +151,18 @@ class ContactSolver:
         bodies = set().union(*self.comm.allgather(local))
         cells = np.concatenate([cell_tags.find(b) for b in bodies] + [np.zeros(0, np.int32)])
         return np.unique(self.V.dofmap.list[cells])
+
+    def _rows_without_material(self, cell_tags, materials):
+        """Owned global rows of bodies left out of `materials` (say, the capsule when it is
+        not modelled): they have no stiffness, so they are held at zero."""
+        mesh = self.V.mesh
+        n_cells = mesh.topology.index_map(mesh.topology.dim).size_local
+        with_material = np.concatenate([cell_tags.find(int(t)) for t in materials])
+        idle = np.setdiff1d(np.arange(n_cells, dtype=np.int32), with_material)
+        imap, bs = self.V.dofmap.index_map, self.V.dofmap.index_map_bs
+        blocks = np.unique(self.V.dofmap.list[idle])
+        blocks = blocks[blocks < imap.size_local]
+        return (bs * imap.local_to_global(blocks)[:, None] + np.arange(bs)).ravel()
 
     def _rigid_guess(self, displacement, fraction):
         """u = fraction * displacement on the loaded body, 0 elsewhere."""
@@ -188,7 +203,7 @@ class ContactSolver:
         for bc in bcs:
             bc.set(x.x.array)
         imap, bs = self.V.dofmap.index_map, self.V.dofmap.index_map_bs
-        owned = []
+        owned = [self._idle_rows]
         for bc in bcs:
             dofs = self._owned(bc)
             owned.append(bs * imap.local_to_global(dofs // bs) + dofs % bs)
@@ -203,9 +218,7 @@ class ContactSolver:
         iterations, points changed, points active, gap error)` is called per iteration.
         """
         p = self.parameters
-        gdim = self.V.mesh.geometry.dim
-        bcs = [dirichlet(self.V, self.facet_tags, self.fixed_tag, np.zeros(gdim)),
-               dirichlet(self.V, self.facet_tags, self.loaded_tag, load_displacement_mm)]
+        bcs = self._conditions(load_displacement_mm)
         scale = float(np.linalg.norm(load_displacement_mm))
         n = len(self.pairs.weights)
         self._rigid_guess(load_displacement_mm, p.initial_overlap_fraction)
@@ -215,14 +228,9 @@ class ContactSolver:
         self.ksp.getPC().setReusePreconditioner(False)
         krylov, t_assemble, t_solve = [], 0.0, 0.0
         for iteration in range(1, p.max_active_set_iterations + 1):
-            t0 = time.perf_counter()
-            self._assemble(active, multiplier)
-            self._apply_dirichlet(bcs)
-            t1 = time.perf_counter()
-            krylov.append(linear.solve(self.ksp, self.b, self.u.x.petsc_vec))
-            self.u.x.scatter_forward()
-            t2 = time.perf_counter()
-            t_assemble, t_solve = t_assemble + t1 - t0, t_solve + t2 - t1
+            its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
+            krylov.append(its)
+            t_assemble, t_solve = t_assemble + dt_assemble, t_solve + dt_solve
             g = self.gaps()
             # Points not enforced in this solve keep a zero multiplier: their gap is
             # the unconstrained overlap, and a multiplier from it would overshoot.
@@ -254,9 +262,32 @@ class ContactSolver:
         # iteration (within active_set_tolerance) carry none.
         pressure = np.where(active, np.maximum(trial, 0.0), 0.0)
         result = self._result(pressure, penetration, iteration, krylov)
+        result.active, result.multiplier = active, multiplier
         result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,
                               postprocess_s=time.perf_counter() - t0)
         return result
+
+    def _conditions(self, load_displacement_mm):
+        gdim = self.V.mesh.geometry.dim
+        return [dirichlet(self.V, self.facet_tags, self.fixed_tag, np.zeros(gdim)),
+                dirichlet(self.V, self.facet_tags, self.loaded_tag, load_displacement_mm)]
+
+    def _linear_solve(self, bcs, active, multiplier):
+        """One linear solve with the active set fixed: (Krylov iterations, assembly s, solve s)."""
+        t0 = time.perf_counter()
+        self._assemble(active, multiplier)
+        self._apply_dirichlet(bcs)
+        t1 = time.perf_counter()
+        its = linear.solve(self.ksp, self.b, self.u.x.petsc_vec)
+        self.u.x.scatter_forward()
+        return its, t1 - t0, time.perf_counter() - t1
+
+    def solve_fixed_set(self, load_displacement_mm, active, multiplier):
+        """The linear elastic solve of the system with a given active set, from u = 0 and a fresh
+        preconditioner: what one elastic solve of this mesh costs (benchmarks)."""
+        self.u.x.array[:] = 0.0
+        self.ksp.getPC().setReusePreconditioner(False)
+        return self._linear_solve(self._conditions(load_displacement_mm), active, multiplier)
 
     def _result(self, pressure, penetration, iterations, krylov):
         P, comm = self.pairs, self.comm

@@ -25,7 +25,9 @@ import io
 import json
 import pathlib
 import shutil
+import sys
 import time
+import traceback
 from dataclasses import dataclass
 
 import dolfinx
@@ -339,6 +341,11 @@ def main(argv=None) -> int:
         if comm.rank == 0:
             print(f"error: {error}", flush=True)
         return 2
+    except Exception:
+        # An error on one rank only would leave the others waiting forever.
+        traceback.print_exc()
+        sys.stdout.flush()
+        comm.Abort(1)
     return 0
 
 

@@ -68,3 +68,45 @@ def test_rows_past_the_state_are_recomputed(comm, shared_tmp_path):
 def test_capsule_in_the_mechanics_is_refused(comm, shared_tmp_path):
     with pytest.raises(ConfigError, match=r"^geometry\.capsule = true .* allowed false"):
         run(configuration(capsule=True), shared_tmp_path / "capsule", comm=comm)
+
+
+HINGE_POSES = {"45": {"sagittal_deg": 45.0}, "90": {"sagittal_deg": 90.0}, "120": {"sagittal_deg": 120.0}}
+HINGE_PHASES = [{"kind": "static", "steps": 1, "poses": ["45"]},
+                {"kind": "dynamic", "steps": 1, "poses": ["45", "90", "120"]}]
+
+
+def hinge_configuration(**growth):
+    data = {"name": "test-hinge", "geometry": {"kind": "hinge", "dim": 2, "capsule": False, "mesh": "coarse"},
+            "poses": HINGE_POSES, "phases": HINGE_PHASES, "growth": growth}
+    return run_config.parse(data)
+
+
+def test_biological_share_sets_the_weight(comm, shared_tmp_path):
+    rows = run(hinge_configuration(biological_share=0.8), shared_tmp_path / "share", comm=comm)
+    static = rows[1]
+    assert float(static["weight_per_MPa"]) > 1.0
+    shares = [float(static[f"{b}_biological_share"]) for b in ("proximal", "distal")]
+    # Set for both rudiments together: each near the target, bracketing it.
+    assert min(shares) <= 0.8 + 1e-9 and max(shares) >= 0.8 - 1e-9
+    assert all(0.6 < s < 0.95 for s in shares)
+    assert rows[2]["weight_per_MPa"] == static["weight_per_MPa"]
+    for pose in ("45", "90", "120"):
+        assert float(rows[2][f"pose_{pose}_force_mN"]) > 0
+
+
+def test_same_numbers_on_one_and_two_ranks(comm, shared_tmp_path):
+    """Within an `mpirun -n 2` run: the whole hinge pipeline on both ranks
+    against the same on rank 0 alone."""
+    from mpi4py import MPI
+
+    if comm.size == 1:
+        pytest.skip("compares against a 2-rank run")
+    config = hinge_configuration(biological_share=0.8)
+    together = run(config, shared_tmp_path / "two", comm=comm)
+    alone = run(config, shared_tmp_path / "one", comm=MPI.COMM_SELF) if comm.rank == 0 else None
+    alone = comm.bcast(alone, root=0)
+    for a, b in zip(numbers(together), numbers(alone)):
+        for key, value in a.items():
+            if key in ("phase", "remeshed") or value == "" or key.endswith("iterations"):
+                continue
+            assert float(value) == pytest.approx(float(b[key]), rel=1e-6, abs=1e-12), key

@@ -88,7 +88,8 @@ class ContactResult:
 
 class ContactSolver:
     """Elastic bodies in one mesh, clamped on one surface, displaced on another,
-    in frictionless contact across the given (slave tag, master tag) pairs."""
+    in frictionless contact across the given (slave tag, master tag) pairs. A master
+    may be a tuple of tags, projected onto as one surface (say, a cap and its shaft)."""
 
     def __init__(self, mesh, cell_tags, facet_tags, materials, contact_pairs, fixed_tag, loaded_tag,
                  parameters=ContactParameters(), linear_parameters=linear.LinearSolverParameters()):

@@ -12,6 +12,8 @@ import numpy as np
 from dolfinx import mesh as dmesh
 from scipy.spatial import cKDTree
 
+from solvers.pairing import tagged_facets
+
 
 @dataclass(frozen=True)
 class LoadCase:
@@ -65,9 +67,9 @@ def move_body(mesh, cell_tags, body, rotation_matrix=None, pivot=None, shift=Non
 
 
 def facet_vertices(mesh, facet_tags, tag):
-    """Vertex coordinates (n, gdim, gdim) of all facets with `tag`, gathered on every rank."""
+    """Vertex coordinates (n, gdim, gdim) of all facets with `tag` (one or several), gathered on every rank."""
     fdim = mesh.topology.dim - 1
-    facets = facet_tags.find(int(tag))
+    facets = tagged_facets(facet_tags, tag)
     facets = facets[facets < mesh.topology.index_map(fdim).size_local]
     mesh.topology.create_connectivity(fdim, mesh.topology.dim)
     gdim = mesh.geometry.dim
@@ -111,7 +113,8 @@ def _ray_hits(points, facets, d):
 
 def touch_distance(mesh, facet_tags, moving_tag, fixed_tag, direction):
     """How far the surface `moving_tag` can translate along `direction` before it
-    touches the surface `fixed_tag` (negative if they already overlap)."""
+    touches the surface `fixed_tag` (negative if they already overlap). Either may
+    be a sequence of tags."""
     d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
     moving = facet_vertices(mesh, facet_tags, moving_tag)
     fixed = facet_vertices(mesh, facet_tags, fixed_tag)

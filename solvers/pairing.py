@@ -52,8 +52,15 @@ class Surface:
         return acc[inverse]
 
 
+def tagged_facets(facet_tags, tags):
+    """Facets carrying any of `tags` (one tag or several: a surface may span, say, a
+    rudiment's cap and its shaft)."""
+    tags = np.atleast_1d(np.asarray(tags, dtype=np.int32))
+    return np.unique(np.concatenate([facet_tags.find(int(t)) for t in tags])).astype(np.int32)
+
+
 def surface(V, facet_tags, tag, young):
-    """The owned facets tagged `tag` on this rank, with what pairing needs of them."""
+    """The owned facets tagged `tag` (one or several tags) on this rank, with what pairing needs of them."""
     mesh = V.mesh
     if mesh.geometry.cmap.degree != 1:
         raise NotImplementedError("contact pairing needs an affine (degree 1) geometry")
@@ -61,7 +68,7 @@ def surface(V, facet_tags, tag, young):
     fdim = tdim - 1
     mesh.topology.create_connectivity(fdim, tdim)
     mesh.topology.create_connectivity(tdim, fdim)
-    facets = facet_tags.find(int(tag))
+    facets = tagged_facets(facet_tags, tag)
     facets = facets[facets < mesh.topology.index_map(fdim).size_local]
     f2c = mesh.topology.connectivity(fdim, tdim)
     c2f = mesh.topology.connectivity(tdim, fdim)

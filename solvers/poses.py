@@ -27,6 +27,8 @@ POSES = [("hinge", 45.0, 0.0), ("hinge", 90.0, 0.0), ("hinge", 120.0, 0.0),
          ("ball_and_socket", 0.0, 0.0), ("ball_and_socket", 40.0, 0.0), ("ball_and_socket", -40.0, 0.0),
          ("ball_and_socket", 0.0, 40.0), ("ball_and_socket", 0.0, -40.0)]
 RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
+# Past 90 degrees the distal cap meets the proximal shaft, not only its cap.
+PROXIMAL = (Surface.PROXIMAL_ARTICULAR, Surface.PROXIMAL_LATERAL)
 
 
 def joint_of(kind, sagittal_deg, frontal_deg, mesh_size_mm, dim=3):
@@ -42,10 +44,10 @@ def solve_pose(joint, comm, indentation_mm=0.010):
     t_mesh = time.perf_counter() - t0
     load = LoadCase(tuple(-models.layout(joint)[Body.DISTAL].axis), indentation_mm)
     bring_into_contact(jm.mesh, jm.cell_tags, jm.facet_tags, Body.DISTAL, Surface.DISTAL_ARTICULAR,
-                       Surface.PROXIMAL_ARTICULAR, load.unit)
+                       PROXIMAL, load.unit)
     t1 = time.perf_counter()
     solver = ContactSolver(jm.mesh, jm.cell_tags, jm.facet_tags, {b: CARTILAGE for b in RUDIMENTS},
-                           [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
+                           [(Surface.DISTAL_ARTICULAR, PROXIMAL)],
                            Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
     label = f"{joint.kind} sagittal {joint.sagittal_deg:+g} frontal {joint.frontal_deg:+g}"
     result = solver.solve(load.displacement_mm, label=label)

@@ -27,27 +27,26 @@ import dolfinx
 import dolfinx.fem.petsc
 import ufl
 
-from growth.checks import check, check_positive
+from growth.checks import check
+from models.parameters import CARTILAGE, Material
 from models.tags import Body
 
 
 @dataclass(frozen=True)
 class EigenstrainParameters:
-    """E_MPa, nu: cartilage elasticity (nu = 0.49 locks P1: degree 2 default).
+    """material: the rudiments' elasticity (cartilage; nu = 0.49 locks P1,
+    hence degree 2 by default).
     degree: Lagrange degree of the displacement, >= 1.
     rtol: relative residual tolerance of CG, in (0, 1).
     max_iterations: CG iteration limit, >= 1.
     """
 
-    E_MPa: float = 1.1
-    nu: float = 0.49
+    material: Material = CARTILAGE
     degree: int = 2
     rtol: float = 1e-10
     max_iterations: int = 1000
 
     def __post_init__(self):
-        check_positive("E_MPa", self.E_MPa)
-        check("nu", self.nu, -1 < self.nu < 0.5, "(-1, 0.5)")
         check("degree", self.degree, isinstance(self.degree, int) and self.degree >= 1, "integer >= 1")
         check("rtol", self.rtol, 0 < self.rtol < 1, "(0, 1)")
         check("max_iterations", self.max_iterations,
@@ -55,11 +54,11 @@ class EigenstrainParameters:
 
     @property
     def mu_MPa(self) -> float:
-        return self.E_MPa / (2 * (1 + self.nu))
+        return self.material.mu_MPa
 
     @property
     def lmbda_MPa(self) -> float:
-        return self.E_MPa * self.nu / ((1 + self.nu) * (1 - 2 * self.nu))
+        return self.material.lmbda_MPa
 
 
 def stress(u, eps_g, params: EigenstrainParameters):

@@ -241,7 +241,7 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
     rows = [r for r in read_metrics(metrics_path) if int(r["step"]) <= state["completed_steps"]]
 
     density = DensityParameters(profile=config.growth.density, xi_one_at=config.growth.xi_one_at)
-    eigen = EigenstrainParameters(E_MPa=models.CARTILAGE.E_MPa, nu=models.CARTILAGE.nu)
+    eigen = EigenstrainParameters()
     quality = QualityParameters()
     last = config.steps if stop_after is None else min(config.steps, stop_after)
     for step in range(state["completed_steps"] + 1, last + 1):

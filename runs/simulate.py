@@ -44,7 +44,7 @@ from growth.remesh import remesh
 from growth.warp import QualityParameters, mean_ratio, warp
 from models import Body, Surface
 from models.layout import pose_motion
-from runs import checkpoint
+from runs import checkpoint, report
 from runs.config import ConfigError, RunConfig, load
 from runs.morphometrics import far_end_centre, rudiment_shape
 from solvers.contact import ContactSolver
@@ -322,6 +322,8 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
                   f"biological share {row['proximal_biological_share']:.3f}/{row['distal_biological_share']:.3f}; "
                   f"curvature {row['proximal_curvature_per_mm']:.3f}/{row['distal_curvature_per_mm']:.3f} 1/mm; "
                   f"{row['wall_s']:.1f} s", flush=True)
+    if state["completed_steps"] == config.steps:
+        report.write(out, config, comm)
     return read_metrics(metrics_path)
 
 

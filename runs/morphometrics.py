@@ -149,11 +149,15 @@ def rudiment_shape(mesh, cell_tags, facet_tags, body: Body, frame: Frame,
     outline = sagittal_outline(mesh, facet_tags, ARTICULAR[body])
     curvature = midline_curvature(outline, origin, axis, half_width_mm)
 
-    # Volumes by UFL over the body, split by the sign of x, near the tip.
+    # Volumes by UFL over the body, split by the sign of x, near the tip. The
+    # positions enter as Constants, so that the form compiles once for all steps.
     X = ufl.SpatialCoordinate(mesh)
     X2 = ufl.as_vector([X[0], X[2]]) if gdim == 3 else X
-    along = ufl.dot(X2 - ufl.as_vector(origin), ufl.as_vector(axis))
-    near_tip = ufl.conditional(ufl.lt(along, tip + frame.radius_mm), 1.0, 0.0)
+    c_origin = dolfinx.fem.Constant(mesh, np.asarray(origin, dtype=float))
+    c_axis = dolfinx.fem.Constant(mesh, np.asarray(axis, dtype=float))
+    c_reach = dolfinx.fem.Constant(mesh, float(tip + frame.radius_mm))
+    along = ufl.dot(X2 - c_origin, c_axis)
+    near_tip = ufl.conditional(ufl.lt(along, c_reach), 1.0, 0.0)
     dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)
 
     def integral(expr):

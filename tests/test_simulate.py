@@ -110,3 +110,34 @@ def test_same_numbers_on_one_and_two_ranks(comm, shared_tmp_path):
             if key in ("phase", "remeshed") or value == "" or key.endswith("iterations"):
                 continue
             assert float(value) == pytest.approx(float(b[key]), rel=1e-6, abs=1e-12), key
+
+
+def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
+    """SIGKILL mid-run, then --resume: nothing half-written, the same numbers."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    if comm.size > 1:
+        pytest.skip("kills a serial child run")
+    toml = tmp_path / "killed.toml"
+    toml.write_text('name = "killed"\n[geometry]\nkind = "hinge"\ndim = 2\ncapsule = false\nmesh = "coarse"\n'
+                    '[poses]\n45 = { sagittal_deg = 45.0 }\n[[phases]]\nkind = "static"\nsteps = 4\nposes = ["45"]\n'
+                    '[growth]\nbiological_share = 0.8\n')
+    config = run_config.load(toml)
+    whole = run(config, tmp_path / "whole" / "killed", comm=comm)
+
+    child = subprocess.Popen([sys.executable, "-m", "runs.simulate", str(toml), "--out", str(tmp_path / "runs")],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    state = tmp_path / "runs" / "killed" / "state.json"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and child.poll() is None:
+        if state.is_file() and '"completed_steps": 2' in state.read_text():
+            break
+        time.sleep(0.05)
+    time.sleep(0.3)  # somewhere inside step 3
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    resumed = run(config, tmp_path / "runs" / "killed", resume=True, comm=comm)
+    assert numbers(resumed) == numbers(whole)

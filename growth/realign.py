@@ -18,7 +18,7 @@ from __future__ import annotations
 import dolfinx
 import numpy as np
 
-from models.tags import Body, Surface
+from models.tags import PROXIMAL_CONTACT, Body, Surface
 
 END_OF = {Body.PROXIMAL: Surface.PROXIMAL_FIXED, Body.DISTAL: Surface.DISTAL_LOADED}
 
@@ -68,10 +68,10 @@ def restore_end(mesh, cell_tags, facet_tags, body: Body, reference_x: np.ndarray
 
 def approach_distance(mesh, facet_tags, direction: np.ndarray) -> float:
     """How far the distal articular surface can move along `direction` before
-    it touches the proximal one."""
+    it touches the proximal rudiment."""
     from solvers.loading import touch_distance
 
-    return touch_distance(mesh, facet_tags, Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR, direction)
+    return touch_distance(mesh, facet_tags, Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT, direction)
 
 
 def realign(mesh, cell_tags, facet_tags, reference_x: np.ndarray, load_direction: np.ndarray,

@@ -36,3 +36,7 @@ SURFACES_OF = {
     Body.DISTAL: (Surface.DISTAL_LOADED, Surface.DISTAL_ARTICULAR, Surface.DISTAL_LATERAL),
     Body.CAPSULE: (Surface.CAPSULE_INNER, Surface.CAPSULE_OUTER),
 }
+
+# What the distal cap may touch of the proximal rudiment: past 90 degrees of
+# hinge flexion it meets the proximal shaft, not only the proximal cap.
+PROXIMAL_CONTACT = (Surface.PROXIMAL_ARTICULAR, Surface.PROXIMAL_LATERAL)

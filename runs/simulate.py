@@ -44,6 +44,7 @@ from growth.remesh import remesh
 from growth.warp import QualityParameters, mean_ratio, warp
 from models import Body, Surface
 from models.layout import pose_motion
+from models.tags import PROXIMAL_CONTACT
 from runs import checkpoint, report
 from runs.config import ConfigError, RunConfig, load
 from runs.morphometrics import far_end_centre, rudiment_shape
@@ -82,10 +83,10 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
         mesh.geometry.x[nodes, :gdim] = mesh.geometry.x[nodes, :gdim] @ Q.T + t
         direction = -models.layout(config.joint_at(pose))[Body.DISTAL].axis
         bring_into_contact(mesh, jm.cell_tags, jm.facet_tags, Body.DISTAL, Surface.DISTAL_ARTICULAR,
-                           Surface.PROXIMAL_ARTICULAR, direction)
+                           PROXIMAL_CONTACT, direction)
         cartilage = Material(models.CARTILAGE.E_MPa, models.CARTILAGE.nu)
         solver = ContactSolver(mesh, jm.cell_tags, jm.facet_tags, {b: cartilage for b in RUDIMENTS},
-                               [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
+                               [(Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT)],
                                Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
         result = solver.solve(config.loading.indentation_mm * direction, label=label)
         sigma = result.sigma_h.x.array.copy()

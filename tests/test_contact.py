@@ -100,6 +100,7 @@ def test_one_and_two_ranks_agree(comm):
     parallel = _hertz_2d(comm)
     serial = _hertz_2d(MPI.COMM_SELF) if comm.rank == 0 else None
     serial = comm.bcast(serial, root=0)
+    print(f"\n1 vs 2 ranks: force {parallel[0] / serial[0] - 1:.1e}, peak |sigma_h| {parallel[1] / serial[1] - 1:.1e}")
     assert parallel[0] == pytest.approx(serial[0], rel=1e-6)
     assert parallel[1] == pytest.approx(serial[1], rel=1e-6)
 

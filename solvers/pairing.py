@@ -26,7 +26,6 @@ class Surface:
     cell_dofs: np.ndarray  # (n, cell dofs) global block dof numbers
     local_facet: np.ndarray  # (n,) facet number within its cell
     young: np.ndarray  # (n,) Young's modulus of the cell's body
-    cells: np.ndarray  # (n,) local cell index (meaningful on the owning rank only)
 
     def normals(self):
         """Unit outward normals and measures (area in 3D, length in 2D) of the facets."""
@@ -88,7 +87,6 @@ def surface(V, facet_tags, tag, young):
         cell_dofs=global_block,
         local_facet=local_facet,
         young=young.x.array[young.function_space.dofmap.list[cells, 0]] if len(cells) else np.zeros(0),
-        cells=cells,
     )
 
 

@@ -167,6 +167,11 @@ class GrowthProblem:
         opts[f"{prefix}mg_coarse_sub_pc_factor_shift_type"] = "nonzero"
         self.ksp.setFromOptions()
 
+    def destroy(self) -> None:
+        """Free the PETSc objects now (in parallel petsc4py defers it)."""
+        for obj in (self.ksp, self.A, self.b, self.nullspace):
+            obj.destroy()
+
     def solve(self) -> dolfinx.fem.Function:
         """The growth displacement [mm], with no rigid part (Euclidean dof inner product)."""
         self.ksp.solve(self.b, self.u.x.petsc_vec)

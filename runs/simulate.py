@@ -49,7 +49,6 @@ from runs import checkpoint, report
 from runs.config import ConfigError, RunConfig, load
 from runs.morphometrics import far_end_centre, rudiment_shape
 from solvers.contact import ContactSolver
-from solvers.elasticity import Material
 from solvers.loading import bring_into_contact
 
 RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
@@ -84,11 +83,13 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
         direction = -models.layout(config.joint_at(pose))[Body.DISTAL].axis
         bring_into_contact(mesh, jm.cell_tags, jm.facet_tags, Body.DISTAL, Surface.DISTAL_ARTICULAR,
                            PROXIMAL_CONTACT, direction)
-        cartilage = Material(models.CARTILAGE.E_MPa, models.CARTILAGE.nu)
-        solver = ContactSolver(mesh, jm.cell_tags, jm.facet_tags, {b: cartilage for b in RUDIMENTS},
+        solver = ContactSolver(mesh, jm.cell_tags, jm.facet_tags, {b: models.CARTILAGE for b in RUDIMENTS},
                                [(Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT)],
                                Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
-        result = solver.solve(config.loading.indentation_mm * direction, label=label)
+        try:
+            result = solver.solve(config.loading.indentation_mm * direction, label=label)
+        finally:
+            solver.destroy()
         sigma = result.sigma_h.x.array.copy()
         owned = result.sigma_h.function_space.dofmap.index_map.size_local
         peak = -mesh.comm.allreduce(float(sigma[:owned].min(initial=0.0)), op=MPI.MIN)
@@ -290,7 +291,9 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
         output_s = time.perf_counter() - output_started
 
         growth_started = time.perf_counter()
-        u = GrowthProblem(jm.mesh, jm.cell_tags, rates.strain, bodies=RUDIMENTS, params=eigen).solve()
+        problem = GrowthProblem(jm.mesh, jm.cell_tags, rates.strain, bodies=RUDIMENTS, params=eigen)
+        u = problem.solve()
+        problem.destroy()
         reference = jm.mesh.geometry.x.copy()
         warp(jm.mesh, u)
         realign(jm.mesh, jm.cell_tags, jm.facet_tags, reference, rest_direction, state["rest_approach_mm"])

@@ -123,6 +123,14 @@ class ContactSolver:
         self._idle_rows = self._rows_without_material(cell_tags, materials)
         self.setup_times = {"pairing_s": t1 - t0, "elastic_assembly_s": time.perf_counter() - t1}
 
+    def destroy(self):
+        """Free the PETSc objects now. Dropping the solver is not enough in
+        parallel: petsc4py defers collective destruction, and a run that builds
+        a solver per pose would grow by one solver's memory each time."""
+        for obj in (self.ksp, self.K, self.K0, self.A, self.b, self.nullspace, *self._gap_scatter):
+            obj.destroy()
+        self.stress.destroy()
+
     def _with_coupling_pattern(self, A):
         """A copy of A whose sparsity also holds every candidate pair's coupling block."""
         pattern = PETSc.Mat().create(self.comm)
@@ -139,6 +147,8 @@ class ContactSolver:
         coupling.assemble()
         K0 = A.duplicate(copy=True)
         K0.axpy(1.0, coupling, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+        pattern.destroy()
+        coupling.destroy()
         return K0
 
     def _dofs_of_body_with(self, cell_tags, facet_tag):
@@ -313,5 +323,6 @@ class ContactSolver:
         dofs = self._owned(bc)
         bs = self.V.dofmap.index_map_bs
         values = r.getArray(readonly=True)[dofs]
+        r.destroy()
         local = np.array([values[dofs % bs == k].sum() for k in range(bs)])
         return self.comm.allreduce(local, op=MPI.SUM)

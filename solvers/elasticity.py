@@ -5,35 +5,14 @@ P2 does not noticeably. In 2D the state is plane strain, so the out-of-plane
 stress lambda div(u) enters tr(sigma).
 """
 
-from dataclasses import dataclass
-
 import numpy as np
 import ufl
 from dolfinx import fem, la
 from petsc4py import PETSc
 
-
-@dataclass(frozen=True)
-class Material:
-    """Isotropic linear elastic material."""
-
-    young_modulus_mpa: float
-    poisson_ratio: float
-
-    def __post_init__(self):
-        if not self.young_modulus_mpa > 0:
-            raise ValueError(f"young_modulus_mpa must be > 0, got {self.young_modulus_mpa}")
-        if not -1.0 < self.poisson_ratio < 0.5:
-            raise ValueError(f"poisson_ratio must be in (-1, 0.5), got {self.poisson_ratio}")
-
-    @property
-    def lame(self):
-        E, nu = self.young_modulus_mpa, self.poisson_ratio
-        return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
-
-
-CARTILAGE = Material(1.1, 0.49)
-CAPSULE = Material(2.87e-4, 0.4)
+# One definition of the materials, with the geometry's defaults.
+from models.parameters import CAPSULE_TISSUE as CAPSULE  # noqa: F401
+from models.parameters import CARTILAGE, Material  # noqa: F401
 
 
 def displacement_space(mesh, degree=2):
@@ -56,9 +35,9 @@ class Elasticity:
     def __init__(self, V, cell_tags, materials):
         self.V = V
         mesh = V.mesh
-        self.lmbda = cellwise(mesh, cell_tags, materials, lambda m: m.lame[0])
-        self.mu = cellwise(mesh, cell_tags, materials, lambda m: m.lame[1])
-        self.young = cellwise(mesh, cell_tags, materials, lambda m: m.young_modulus_mpa)
+        self.lmbda = cellwise(mesh, cell_tags, materials, lambda m: m.lmbda_MPa)
+        self.mu = cellwise(mesh, cell_tags, materials, lambda m: m.mu_MPa)
+        self.young = cellwise(mesh, cell_tags, materials, lambda m: m.E_MPa)
         u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
         self.a = fem.form(ufl.inner(self.sigma(u), self.epsilon(v)) * ufl.dx)
 

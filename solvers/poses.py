@@ -17,7 +17,7 @@ import numpy as np
 from mpi4py import MPI
 
 import models
-from models.tags import Body, Surface
+from models.tags import PROXIMAL_CONTACT, Body, Surface
 from solvers.contact import ContactSolver
 from solvers.elasticity import CARTILAGE
 from solvers.loading import LoadCase, bring_into_contact
@@ -27,8 +27,6 @@ POSES = [("hinge", 45.0, 0.0), ("hinge", 90.0, 0.0), ("hinge", 120.0, 0.0),
          ("ball_and_socket", 0.0, 0.0), ("ball_and_socket", 40.0, 0.0), ("ball_and_socket", -40.0, 0.0),
          ("ball_and_socket", 0.0, 40.0), ("ball_and_socket", 0.0, -40.0)]
 RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
-# Past 90 degrees the distal cap meets the proximal shaft, not only its cap.
-PROXIMAL = (Surface.PROXIMAL_ARTICULAR, Surface.PROXIMAL_LATERAL)
 
 
 def joint_of(kind, sagittal_deg, frontal_deg, mesh_size_mm, dim=3):
@@ -44,10 +42,10 @@ def solve_pose(joint, comm, indentation_mm=0.010):
     t_mesh = time.perf_counter() - t0
     load = LoadCase(tuple(-models.layout(joint)[Body.DISTAL].axis), indentation_mm)
     bring_into_contact(jm.mesh, jm.cell_tags, jm.facet_tags, Body.DISTAL, Surface.DISTAL_ARTICULAR,
-                       PROXIMAL, load.unit)
+                       PROXIMAL_CONTACT, load.unit)
     t1 = time.perf_counter()
     solver = ContactSolver(jm.mesh, jm.cell_tags, jm.facet_tags, {b: CARTILAGE for b in RUDIMENTS},
-                           [(Surface.DISTAL_ARTICULAR, PROXIMAL)],
+                           [(Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT)],
                            Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
     label = f"{joint.kind} sagittal {joint.sagittal_deg:+g} frontal {joint.frontal_deg:+g}"
     result = solver.solve(load.displacement_mm, label=label)

@@ -30,6 +30,10 @@ class HydrostaticStress:
         self.ksp.getPC().setType("jacobi")
         self.ksp.setTolerances(rtol=rtol)
 
+    def destroy(self):
+        for obj in (self.ksp, self.M, self.b):
+            obj.destroy()
+
     def project(self):
         with self.b.localForm() as local:
             local.set(0.0)

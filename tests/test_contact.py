@@ -54,7 +54,7 @@ def test_flat_on_flat(comm, dim, shared_tmp_path):
     result = solver.solve(INDENTATION_MM * _down(dim), label=f"flat on flat {dim}D")
     area = (2 * half_width) ** (dim - 1)
     axial = -result.contact_force[-1] / area
-    nu = CARTILAGE.poisson_ratio
+    nu = CARTILAGE.nu
     expected = axial / 3 if dim == 3 else (1 + nu) * axial / 3
     values = _interior_values(result.sigma_h, mesh, half_width, axial_range=(0.1, 0.5 * height))
     spread = np.abs(values / expected - 1).max()
@@ -82,7 +82,7 @@ def test_bodies_apart(comm):
     assert np.all(result.contact_force == 0.0)
     assert result.contact_area_mm2 == 0.0
     lo, hi = extremes(result.sigma_h)
-    assert max(abs(lo), abs(hi)) < 1e-10 * CARTILAGE.young_modulus_mpa
+    assert max(abs(lo), abs(hi)) < 1e-10 * CARTILAGE.E_MPa
 
 
 def _hertz_2d(comm):

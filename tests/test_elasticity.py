@@ -58,7 +58,7 @@ def _uniaxial(comm, dim, material):
 def test_uniaxial_compression_hydrostatic_stress(comm, dim, nu):
     material = Material(1.1, nu)
     sigma_h = _uniaxial(comm, dim, material)
-    E = material.young_modulus_mpa
+    E = material.E_MPa
     # 3D: sigma_zz = E eps, the rest zero. Plane strain: sigma_yy = E/(1-nu^2) eps, sigma_zz = nu sigma_yy.
     axial = E * STRAIN if dim == 3 else E / (1 - nu**2) * STRAIN
     expected = axial / 3 if dim == 3 else (1 + nu) * axial / 3
@@ -67,8 +67,7 @@ def test_uniaxial_compression_hydrostatic_stress(comm, dim, nu):
     assert hi == pytest.approx(expected, rel=1e-6)
 
 
-@pytest.mark.parametrize("key,kwargs", [("poisson_ratio", dict(poisson_ratio=0.5)),
-                                        ("young_modulus_mpa", dict(young_modulus_mpa=0.0))])
+@pytest.mark.parametrize("key,kwargs", [("nu", dict(nu=0.5)), ("E_MPa", dict(E_MPa=0.0))])
 def test_material_validation_names_the_key(key, kwargs):
     with pytest.raises(ValueError, match=key):
-        Material(**{"young_modulus_mpa": 1.0, "poisson_ratio": 0.3, **kwargs})
+        Material(**{"E_MPa": 1.0, "nu": 0.3, **kwargs})

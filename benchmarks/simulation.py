@@ -1,9 +1,9 @@
 """Time a whole growth simulation and split its steps (issue: speed of runs).
 
-    env/run mpirun -n 2 python3 benchmarks/growth.py hinge-2d [hinge-3d ...]
+    env/run mpirun -n 2 python3 benchmarks/simulation.py hinge-2d [hinge-3d ...]
 
 Each configuration runs from scratch into a temporary folder; the JSON in
-benchmarks/results/growth-<name>-<ranks>ranks.json holds the wall time of the
+benchmarks/results/simulation-<name>-<ranks>ranks.json holds the wall time of the
 run and, per step, the seconds in contact solves, growth solve (with warp and
 realignment), remesh and output, with their totals.
 """
@@ -45,7 +45,7 @@ def main(names: list[str]) -> None:
         result = benchmark(name, comm)
         if comm.rank == 0:
             out.mkdir(exist_ok=True)
-            path = out / f"growth-{name}-{comm.size}ranks.json"
+            path = out / f"simulation-{name}-{comm.size}ranks.json"
             path.write_text(json.dumps(result, indent=2) + "\n")
             t = result["totals"]
             print(f"{name} on {comm.size} ranks: {result['total_s']:.1f} s for {result['steps']} steps "

@@ -41,15 +41,16 @@ def read(folder: pathlib.Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def assess(runs: dict[str, list[dict]], dim: int, suffix: str = "") -> list[Outcome]:
+def assess(runs: dict[str, list[dict]], dim: int, suffix: str = "", reference_suffix: str = "") -> list[Outcome]:
     """Outcomes for the runs present among {kind}-{dim}d{suffix}; the
-    biological-only run of that dimension is the reference."""
+    biological-only run biological-{dim}d{reference_suffix} is the reference."""
     name = lambda kind: f"{kind}-{dim}d{suffix}"
-    bio = runs.get(f"biological-{dim}d")
+    bio_name = f"biological-{dim}d{reference_suffix}"
+    bio = runs.get(bio_name)
     out = []
     if bio is not None:
         k = [final(bio, f"{b}_curvature_per_mm") for b in ("proximal", "distal")]
-        out.append(Outcome(f"biological-{dim}d", "both joint surfaces stay convex",
+        out.append(Outcome(bio_name, "both joint surfaces stay convex",
                            f"curvature proximal {k[0]:.3f}, distal {k[1]:.3f}", min(k) > 0))
     hinge = runs.get(name("hinge"))
     if hinge is not None and bio is not None:
@@ -91,9 +92,10 @@ def main(argv=None) -> None:
     parser.add_argument("out", type=pathlib.Path, help="the folder holding the run folders")
     parser.add_argument("--dim", type=int, default=2, choices=(2, 3))
     parser.add_argument("--suffix", default="", help="run-name suffix of a variant, e.g. -share80")
+    parser.add_argument("--reference-suffix", default="", help="run-name suffix of the biological-only run")
     args = parser.parse_args(argv)
     runs = {p.name: read(p) for p in sorted(args.out.iterdir()) if (p / "metrics.csv").is_file()}
-    print(markdown(assess(runs, args.dim, args.suffix)), end="")
+    print(markdown(assess(runs, args.dim, args.suffix, args.reference_suffix)), end="")
 
 
 if __name__ == "__main__":

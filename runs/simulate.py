@@ -216,6 +216,8 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
         raise RunError(f"{out} holds a run ({state['completed_steps']} steps done): pass --resume to go on "
                        "from its last completed step, or choose another --out")
     text = config.source.read_text() if config.source else json.dumps(config.name)
+    if config.source and config.joint.mesh != load(config.source).joint.mesh:
+        text += f"\n# run with the mesh overridden: {config.joint.mesh}\n"
     if state is not None and (out / "config.toml").read_text() != text:
         raise RunError(f"{out}/config.toml differs from {config.source}: a resumed run must use its own configuration")
     if comm.rank == 0:
@@ -331,6 +333,14 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
     return read_metrics(metrics_path)
 
 
+def with_mesh_level(config: RunConfig, level: str) -> RunConfig:
+    """The same simulation on another mesh level, under its own name."""
+    import dataclasses
+
+    joint = config.joint.replace(mesh=models.MeshSize.level(level))
+    return dataclasses.replace(config, name=f"{config.name}-{level}", joint=joint)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("config", help="a configuration name from runs/ (e.g. hinge-2d) or a path")
@@ -338,10 +348,14 @@ def main(argv=None) -> int:
                         help="parent folder; the run writes into OUT/<name>")
     parser.add_argument("--resume", action="store_true", help="continue from the last completed step")
     parser.add_argument("--stop-after", type=int, default=None, help="stop after this step (for tests)")
+    parser.add_argument("--mesh", choices=sorted(models.MeshSize.LEVELS), default=None,
+                        help="override the configuration's mesh level; the run is named <name>-<level>")
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     try:
         config = load(args.config)
+        if args.mesh is not None:
+            config = with_mesh_level(config, args.mesh)
         run(config, args.out / config.name, resume=args.resume, stop_after=args.stop_after, comm=comm)
     except (ConfigError, RunError) as error:
         if comm.rank == 0:

@@ -59,7 +59,9 @@ def restore_end(mesh, cell_tags, facet_tags, body: Body, reference_x: np.ndarray
     `reference_x` (the geometry array before growth; same mesh, same nodes)."""
     comm, gdim = mesh.comm, mesh.geometry.dim
     end = surface_nodes(mesh, facet_tags, END_OF[body])
-    # Every rank fits the same gathered pairs, so shared nodes move alike.
+    # Owned nodes only, so that each node counts once whatever the number of
+    # ranks; every rank fits the same gathered pairs, so shared nodes move alike.
+    end = end[end < mesh.geometry.index_map().size_local]
     P = np.concatenate(comm.allgather(mesh.geometry.x[end, :gdim]))
     Q = np.concatenate(comm.allgather(reference_x[end, :gdim]))
     R, t = rigid_fit(P, Q)

@@ -28,6 +28,7 @@ def test_rigid_fit_recovers_a_motion():
 def end_centre(jm, surface):
     comm, gdim = jm.mesh.comm, jm.mesh.geometry.dim
     nodes = surface_nodes(jm.mesh, jm.facet_tags, surface)
+    nodes = nodes[nodes < jm.mesh.geometry.index_map().size_local]  # each node once
     x = np.concatenate(comm.allgather(jm.mesh.geometry.x[nodes, :gdim]))
     return x.mean(axis=0)
 

@@ -141,3 +141,12 @@ def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
     child.wait()
     resumed = run(config, tmp_path / "runs" / "killed", resume=True, comm=comm)
     assert numbers(resumed) == numbers(whole)
+
+
+def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path):
+    """On a 3D mesh whose facets are larger than the contact zone the solver
+    finds no contact: the run says so instead of growing a shape."""
+    data = {"name": "too-coarse", "geometry": {"kind": "paralysis", "dim": 3, "capsule": False, "mesh": "coarse"},
+            "poses": {"axial": {"sagittal_deg": 0.0}}, "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}]}
+    with pytest.raises(RunError, match=r"too-coarse step 1 pose axial: no contact found .* refine the mesh"):
+        run(run_config.parse(data), shared_tmp_path / "coarse", comm=comm)

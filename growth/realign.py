@@ -19,13 +19,9 @@ import dolfinx
 import numpy as np
 
 from models.tags import PROXIMAL_CONTACT, Body, Surface
+from solvers.loading import body_nodes, touch_distance
 
 END_OF = {Body.PROXIMAL: Surface.PROXIMAL_FIXED, Body.DISTAL: Surface.DISTAL_LOADED}
-
-
-def body_nodes(mesh: dolfinx.mesh.Mesh, cell_tags: dolfinx.mesh.MeshTags, body: Body) -> np.ndarray:
-    """Local geometry nodes of a body, ghosts included."""
-    return np.unique(mesh.geometry.dofmap[cell_tags.find(int(body))])
 
 
 def surface_nodes(mesh: dolfinx.mesh.Mesh, facet_tags: dolfinx.mesh.MeshTags, surface: Surface) -> np.ndarray:
@@ -71,8 +67,6 @@ def restore_end(mesh, cell_tags, facet_tags, body: Body, reference_x: np.ndarray
 def approach_distance(mesh, facet_tags, direction: np.ndarray) -> float:
     """How far the distal articular surface can move along `direction` before
     it touches the proximal rudiment."""
-    from solvers.loading import touch_distance
-
     return touch_distance(mesh, facet_tags, Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT, direction)
 
 

@@ -39,7 +39,7 @@ import models
 from growth.density import DensityParameters, set_density
 from growth.eigenstrain import EigenstrainParameters, GrowthProblem
 from growth.law import GrowthLawParameters, Phase, biological_share, growth_rates
-from growth.realign import approach_distance, body_nodes, realign
+from growth.realign import approach_distance, body_nodes, move_rigidly, realign
 from growth.remesh import remesh
 from growth.warp import QualityParameters, mean_ratio, warp
 from models import Body, Surface
@@ -77,9 +77,7 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
     x0 = mesh.geometry.x.copy()
     try:
         Q, t = pose_motion(config.joint, config.joint_at(pose))
-        nodes = body_nodes(mesh, jm.cell_tags, Body.DISTAL)
-        gdim = mesh.geometry.dim
-        mesh.geometry.x[nodes, :gdim] = mesh.geometry.x[nodes, :gdim] @ Q.T + t
+        move_rigidly(mesh, body_nodes(mesh, jm.cell_tags, Body.DISTAL), Q, t)
         direction = -models.layout(config.joint_at(pose))[Body.DISTAL].axis
         bring_into_contact(mesh, jm.cell_tags, jm.facet_tags, Body.DISTAL, Surface.DISTAL_ARTICULAR,
                            PROXIMAL_CONTACT, direction)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dolfinx
 import numpy as np
 
+from models.mesh import entity_nodes
 from models.tags import PROXIMAL_CONTACT, Body, Surface
 from solvers.loading import body_nodes, touch_distance
 
@@ -25,13 +26,8 @@ END_OF = {Body.PROXIMAL: Surface.PROXIMAL_FIXED, Body.DISTAL: Surface.DISTAL_LOA
 
 
 def surface_nodes(mesh: dolfinx.mesh.Mesh, facet_tags: dolfinx.mesh.MeshTags, surface: Surface) -> np.ndarray:
-    """Local geometry nodes of the facets tagged `surface` (none on a rank that
-    holds none of it: dolfinx 0.9's entities_to_geometry fails on an empty list)."""
-    facets = facet_tags.find(int(surface))
-    if len(facets) == 0:
-        return np.zeros(0, dtype=np.int32)
-    tdim = mesh.topology.dim
-    return np.unique(dolfinx.mesh.entities_to_geometry(mesh, tdim - 1, facets, False))
+    """Local geometry nodes of the facets tagged `surface`."""
+    return np.unique(entity_nodes(mesh, mesh.topology.dim - 1, facet_tags.find(int(surface))))
 
 
 def rigid_fit(P: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ import gmsh
 import numpy as np
 from mpi4py import MPI
 
-from models.mesh import JointMesh, distribute, gmsh_session
+from models.mesh import JointMesh, distribute, entity_nodes, gmsh_session
 from models.tags import SURFACES_OF, Body, Surface
 
 RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
@@ -32,10 +32,7 @@ def _gather_boundary(jm: JointMesh, rank: int = 0):
     tdim = mesh.topology.dim
     owned = jm.facet_tags.indices < mesh.topology.index_map(tdim - 1).size_local
     facets, values = jm.facet_tags.indices[owned], jm.facet_tags.values[owned]
-    if len(facets):
-        nodes = dolfinx.mesh.entities_to_geometry(mesh, tdim - 1, facets, False)
-    else:  # dolfinx 0.9's entities_to_geometry fails on an empty list
-        nodes = np.zeros((0, tdim), dtype=np.int32)
+    nodes = entity_nodes(mesh, tdim - 1, facets)
     ids = mesh.geometry.input_global_indices[nodes]
     x = mesh.geometry.x[nodes.ravel()]
     pieces = comm.gather((values, ids, ids.ravel(), x), root=rank)

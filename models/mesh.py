@@ -24,6 +24,16 @@ class JointMesh:
     joint: Joint
 
 
+def entity_nodes(mesh: dolfinx.mesh.Mesh, dim: int, entities: np.ndarray) -> np.ndarray:
+    """Geometry nodes (entities, nodes per entity) of mesh entities of `dim`.
+
+    dolfinx 0.9's entities_to_geometry crashes (integer division by zero) on
+    an empty list, which a rank holding none of a surface passes."""
+    if len(entities) == 0:
+        return np.zeros((0, dim + 1), dtype=np.int32)  # simplices of P1 geometry
+    return dolfinx.mesh.entities_to_geometry(mesh, dim, np.asarray(entities, dtype=np.int32), False)
+
+
 def _slab_partitioner(joint: Joint):
     """Split every body into equal slabs along x, one per rank.
 

@@ -21,7 +21,7 @@ import gmsh
 import numpy as np
 from mpi4py import MPI
 
-from models.mesh import JointMesh, distribute, gmsh_session
+from models.mesh import JointMesh, distribute, entity_nodes, gmsh_session
 from models.parameters import Joint
 
 
@@ -54,10 +54,8 @@ def _gather_mesh(jm: JointMesh, rank: int):
         entities, values = tags.indices[keep], tags.values[keep]
         if dim == tdim:
             nodes = mesh.geometry.dofmap[entities]
-        elif len(entities):
-            nodes = dolfinx.mesh.entities_to_geometry(mesh, dim, entities, False)
-        else:  # dolfinx 0.9's entities_to_geometry fails on an empty list
-            nodes = np.zeros((0, tdim), dtype=np.int32)
+        else:
+            nodes = entity_nodes(mesh, dim, entities)
         return values, ids_of[nodes]
 
     cells, facets = owned(jm.cell_tags, tdim), owned(jm.facet_tags, tdim - 1)

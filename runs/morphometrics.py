@@ -25,6 +25,7 @@ import ufl
 from mpi4py import MPI
 
 from models import Body, Frame, Surface
+from models.mesh import entity_nodes
 from models.tags import ARTICULAR
 
 FAR_END = {Body.PROXIMAL: Surface.PROXIMAL_FIXED, Body.DISTAL: Surface.DISTAL_LOADED}
@@ -35,13 +36,8 @@ def _facets(facet_tags, tags) -> np.ndarray:
 
 
 def _corners(mesh, facets: np.ndarray) -> np.ndarray:
-    """Vertex coordinates (facets, vertices, 3) of facets; dolfinx 0.9's
-    entities_to_geometry crashes (integer division by zero) on an empty list,
-    which a rank holding no part of a surface passes."""
-    tdim = mesh.topology.dim
-    if len(facets) == 0:
-        return np.zeros((0, tdim, 3))
-    return mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, tdim - 1, facets, False)]
+    """Vertex coordinates (facets, vertices, 3) of facets."""
+    return mesh.geometry.x[entity_nodes(mesh, mesh.topology.dim - 1, facets)]
 
 
 def _gather(comm: MPI.Comm, local: np.ndarray, width: int) -> np.ndarray:

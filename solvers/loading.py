@@ -12,6 +12,7 @@ import numpy as np
 from dolfinx import mesh as dmesh
 from scipy.spatial import cKDTree
 
+from models.mesh import entity_nodes
 from solvers.pairing import tagged_facets
 
 
@@ -73,10 +74,7 @@ def facet_vertices(mesh, facet_tags, tag):
     facets = facets[facets < mesh.topology.index_map(fdim).size_local]
     mesh.topology.create_connectivity(fdim, mesh.topology.dim)
     gdim = mesh.geometry.dim
-    if len(facets):
-        local = mesh.geometry.x[dmesh.entities_to_geometry(mesh, fdim, facets)][:, :, :gdim]
-    else:  # entities_to_geometry faults on an empty list
-        local = np.zeros((0, fdim + 1, gdim))
+    local = mesh.geometry.x[entity_nodes(mesh, fdim, facets)][:, :, :gdim]
     return np.concatenate(mesh.comm.allgather(local))
 
 

@@ -89,10 +89,10 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
         finally:
             solver.destroy()
         if not result.contact_area_mm2 > 0:
-            # The indentation is imposed: no contact means the bodies passed
-            # through each other unseen (a contact zone smaller than a facet).
+            # The indentation is imposed: no contact means the bodies passed through each
+            # other unseen (a contact zone narrower than the spacing of the quadrature points).
             raise RunError(f"{label}: no contact found after pressing {config.loading.indentation_mm} mm past "
-                           "first touch; the contact zone is smaller than the articular facets: refine the mesh "
+                           "first touch; the contact zone falls between the contact quadrature points: refine the mesh "
                            f"(geometry.mesh, now {config.joint.mesh.size_mm} mm)")
         sigma = result.sigma_h.x.array.copy()
         owned = result.sigma_h.function_space.dofmap.index_map.size_local

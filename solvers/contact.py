@@ -2,12 +2,16 @@
 
 Per paired slave quadrature point q the linearised gap is
 g_q(u) = g0_q + N_q . u, N_q = [phi_slave n, -phi_master n] on the dofs of
-both facets. The contact pressure is p_q = max(0, lambda_q - eps_q g_q): a
-penalty with augmented-Lagrangian (Uzawa) multipliers lambda, so that the
-penetration shrinks with the updates instead of with a larger, worse
-conditioned eps. With the active set fixed the problem is linear:
+both facets. Each slave facet f carries one pressure, on its points in
+contact A_f (the active set is a set of points): with W_f = sum_{q in A_f} w_q,
+the facet's gap is the mean G_f = sum_{q in A_f} w_q g_q / W_f = G0_f + N_f . u
+and its pressure p_f = max(0, lambda_f - eps_f G_f): a penalty with
+augmented-Lagrangian (Uzawa) multipliers lambda, so that the penetration
+shrinks with the updates instead of with a larger, worse conditioned eps. A
+point is in contact where lambda_f - eps_f g_q > 0. With the active set fixed
+the problem is linear:
 
-    (K + sum_q w_q eps_q N_q^T N_q) u = sum_q w_q (lambda_q - eps_q g0_q) N_q^T.
+    (K + sum_f W_f eps_f N_f^T N_f) u = sum_f W_f (lambda_f - eps_f G0_f) N_f^T.
 
 dolfinx has no form for the coupling, so it is added to the assembled PETSc
 matrix with global dof numbers. The union of the elastic sparsity and the
@@ -190,22 +194,24 @@ class ContactSolver:
         return (scatter, target), inverse.reshape(dofs.shape)
 
     def gaps(self):
+        """Gaps (facets, points) of the current displacement."""
         scatter, target = self._gap_scatter
         scatter.scatter(self.u.x.petsc_vec, target, addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        u = target.getArray(readonly=True)[self._gap_index] if self._gap_index.size else np.zeros_like(self.pairs.coeffs)
-        return self.pairs.gap0 + np.einsum("pm,pm->p", self.pairs.coeffs, u)
+        u = target.getArray(readonly=True)[self._gap_index] if self._gap_index.size else np.zeros(self.pairs.dofs.shape)
+        return self.pairs.gaps(u)
 
     def _assemble(self, active, multiplier):
         P = self.pairs
+        W, G0, N = P.restricted(active)
         self.K0.copy(self.K, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
-        scale = P.weights * P.penalty
-        for q in np.flatnonzero(active):
-            N = P.coeffs[q]
-            self.K.setValues(P.dofs[q], P.dofs[q], scale[q] * np.outer(N, N), addv=PETSc.InsertMode.ADD)
+        scale = W * P.penalty
+        pressed = np.flatnonzero(W > 0)
+        for f in pressed:
+            self.K.setValues(P.dofs[f], P.dofs[f], scale[f] * np.outer(N[f], N[f]), addv=PETSc.InsertMode.ADD)
         self.K.assemble()
         self.b.set(0.0)
-        load = (P.weights * (multiplier - P.penalty * P.gap0))[active, None] * P.coeffs[active]
-        self.b.setValues(P.dofs[active].ravel(), load.ravel(), addv=PETSc.InsertMode.ADD)
+        load = (W * (multiplier - P.penalty * G0))[pressed, None] * N[pressed]
+        self.b.setValues(P.dofs[pressed].ravel(), load.ravel(), addv=PETSc.InsertMode.ADD)
         self.b.assemble()
 
     def _apply_dirichlet(self, bcs):
@@ -231,10 +237,10 @@ class ContactSolver:
         p = self.parameters
         bcs = self._conditions(load_displacement_mm)
         scale = float(np.linalg.norm(load_displacement_mm))
-        n = len(self.pairs.weights)
+        P = self.pairs
         self._rigid_guess(load_displacement_mm, p.initial_overlap_fraction)
         active = self.gaps() < 0
-        multiplier = np.zeros(n)
+        multiplier = np.zeros(len(P.penalty))
         self._rigid_guess(load_displacement_mm, 1.0)
         self.ksp.getPC().setReusePreconditioner(False)
         krylov, t_assemble, t_solve = [], 0.0, 0.0
@@ -243,14 +249,19 @@ class ContactSolver:
             krylov.append(its)
             t_assemble, t_solve = t_assemble + dt_assemble, t_solve + dt_solve
             g = self.gaps()
-            # Points not enforced in this solve keep a zero multiplier: their gap is
+            W, G = P.mean(active, g)
+            pressed = W > 0
+            # Facets not enforced in this solve keep a zero multiplier: their gap is
             # the unconstrained overlap, and a multiplier from it would overshoot.
-            trial = multiplier - self.pairs.penalty * g
-            new_active = trial > 0
+            trial = multiplier - P.penalty * G
+            # Points join where they would press; they leave only with their whole facet.
+            # Letting single points leave made rim facets cycle between two subsets.
+            joining = (multiplier[:, None] - P.penalty[:, None] * g) > 0
+            new_active = (active & (pressed & (trial > 0))[:, None]) | joining
             changed, n_active = (self.comm.allreduce(int(np.count_nonzero(x)), op=MPI.SUM)
                                  for x in (new_active != active, new_active))
-            # With multipliers a point may also be held open; both errors count.
-            gap_error = np.abs(g[active]) if p.augmented_lagrangian else -g[active]
+            # With multipliers a facet may also be held open; both errors count.
+            gap_error = np.abs(G[pressed]) if p.augmented_lagrangian else -G[pressed]
             penetration = self.comm.allreduce(float(np.max(gap_error, initial=0.0)), op=MPI.MAX)
             settled = (changed <= p.active_set_tolerance * n_active
                        and (not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale))
@@ -259,7 +270,7 @@ class ContactSolver:
             if settled:
                 break
             if p.augmented_lagrangian:
-                multiplier = np.where(active & new_active, trial, 0.0)
+                multiplier = np.where(pressed & new_active.any(axis=1), np.maximum(trial, 0.0), 0.0)
             self.ksp.getPC().setReusePreconditioner(changed <= p.preconditioner_rebuild_fraction * n_active)
             active = new_active
         else:
@@ -271,8 +282,8 @@ class ContactSolver:
         t0 = time.perf_counter()
         # The pressure of the state solved for: points that would join at a settled
         # iteration (within active_set_tolerance) carry none.
-        pressure = np.where(active, np.maximum(trial, 0.0), 0.0)
-        result = self._result(pressure, penetration, iteration, krylov)
+        pressure = np.where(pressed, np.maximum(trial, 0.0), 0.0)
+        result = self._result(pressure, P.restricted(active)[0], penetration, iteration, krylov)
         result.active, result.multiplier = active, multiplier
         result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,
                               postprocess_s=time.perf_counter() - t0)
@@ -300,12 +311,13 @@ class ContactSolver:
         self.ksp.getPC().setReusePreconditioner(False)
         return self._linear_solve(self._conditions(load_displacement_mm), active, multiplier)
 
-    def _result(self, pressure, penetration, iterations, krylov):
+    def _result(self, pressure, contact_measure, penetration, iterations, krylov):
+        """`pressure` per facet acts on `contact_measure` of it (its points in contact)."""
         P, comm = self.pairs, self.comm
         sigma_h = self.stress.project()
-        local = ((P.weights * pressure)[:, None] * P.normal).sum(axis=0) if len(P.weights) else 0.0
+        local = ((contact_measure * pressure)[:, None] * P.normal).sum(axis=0) if len(pressure) else 0.0
         force = comm.allreduce(local + np.zeros(self.V.mesh.geometry.dim), op=MPI.SUM)
-        area = comm.allreduce(float(P.weights[pressure > 0].sum()), op=MPI.SUM)
+        area = comm.allreduce(float(contact_measure[pressure > 0].sum()), op=MPI.SUM)
         peak = comm.allreduce(float(pressure.max(initial=0.0)), op=MPI.MAX)
         return ContactResult(self.u, sigma_h, force, self.reaction(), area, penetration, peak, pressure,
                              iterations, krylov, dofs=self.V.dofmap.index_map.size_global * self.V.dofmap.index_map_bs)

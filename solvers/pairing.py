@@ -100,11 +100,19 @@ def _basix_cell(mesh):
     return getattr(basix.CellType, mesh.topology.cell_name())
 
 
+def _facet_quadrature(mesh, degree):
+    facet_cell = basix.CellType.interval if mesh.topology.dim == 2 else basix.CellType.triangle
+    return basix.make_quadrature(facet_cell, degree)
+
+
+def _points_per_facet(mesh, degree):
+    return len(_facet_quadrature(mesh, degree)[1])
+
+
 def quadrature_points(mesh, s, degree):
     """Quadrature points and weights on the facets of a (local) surface, with their facet."""
     fdim = mesh.topology.dim - 1
-    facet_cell = basix.CellType.interval if fdim == 1 else basix.CellType.triangle
-    xi, w = basix.make_quadrature(facet_cell, degree)
+    xi, w = _facet_quadrature(mesh, degree)
     v = s.vertices
     x = v[:, None, 0] + np.einsum("qk,nkd->nqd", xi, v[:, 1:] - v[:, :1])
     _, measure = s.normals()
@@ -171,21 +179,46 @@ def reference_coordinates(cell_vertices, x):
 
 @dataclass
 class Pairs:
-    """Facet-averaged linearised gaps g = gap0 + coeffs . u[dofs], one per slave facet.
+    """Linearised gaps g_fq = gap0[f, q] + coeffs[f, q] . u[dofs[f]] at the quadrature
+    points q of each slave facet f, enforced as one constraint per facet.
 
     One constraint per slave facet (a piecewise constant pressure), not one per
     quadrature point: P2 has about four surface nodes per facet pair in 3D, and
     enforcing g = 0 at every quadrature point would lock the surface into a
-    checkerboard of pressures. Rows are padded with zero coefficients.
+    checkerboard of pressures. The constraint is the mean gap over the facet's
+    points in contact (`restricted`), not over the whole facet: a contact zone
+    smaller than one facet, which a whole-facet mean cannot see, still presses.
+    Rows are padded with zero coefficients.
     """
 
-    weights: np.ndarray  # (n,) slave facet area (length in 2D)
+    weights: np.ndarray  # (n, q) quadrature weights of the slave facet points, mm^2 (mm in 2D)
     centre: np.ndarray  # (n, gdim) slave facet centroid
-    gap0: np.ndarray  # (n,) initial normal gap, > 0 when apart
+    gap0: np.ndarray  # (n, q) initial normal gap, > 0 when apart
     normal: np.ndarray  # (n, gdim) mean master outward unit normal over the facet
     penalty: np.ndarray  # (n,) penalty parameter, MPa/mm
     dofs: np.ndarray  # (n, m) global scalar dof numbers
-    coeffs: np.ndarray  # (n, m) entries of the gap operator
+    coeffs: np.ndarray  # (n, q, m) entries of the gap operator per point
+
+    def gaps(self, u_at_dofs):
+        """Point gaps (n, q) for the displacement values at `dofs` (n, m)."""
+        return self.gap0 + np.einsum("fqm,fm->fq", self.coeffs, u_at_dofs)
+
+    def _shares(self, points):
+        w = np.where(points, self.weights, 0.0)
+        W = w.sum(axis=1)
+        return W, w / np.where(W > 0, W, 1.0)[:, None]
+
+    def mean(self, points, values):
+        """Per facet, the measure W of the points selected by the mask `points` (n, q)
+        and the mean of `values` (n, q) over them (0 where none is selected)."""
+        W, share = self._shares(points)
+        return W, np.einsum("fq,fq->f", share, values)
+
+    def restricted(self, points):
+        """Per facet, the measure W of the selected points and the mean gap operator
+        (gap0, coeffs) over them."""
+        W, share = self._shares(points)
+        return W, np.einsum("fq,fq->f", share, self.gap0), np.einsum("fq,fqm->fm", share, self.coeffs)
 
 
 def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_radius_mm, penalty_factor):
@@ -198,15 +231,14 @@ def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_
     slave = surface(V, facet_tags, slave_tag, young)
     master = gather(comm, surface(V, facet_tags, master_tag, young))
     x, w, sf = quadrature_points(mesh, slave, quadrature_degree)
-    n_q = len(x) // max(len(slave.vertices), 1)
+    n_q = len(w) // len(slave.vertices) if len(slave.vertices) else _points_per_facet(mesh, quadrature_degree)
     mf, bary, dist = closest_points(x, master)
     keep = np.repeat((dist <= search_radius_mm).reshape(-1, n_q).all(axis=1), n_q) if len(x) else dist > 0
     x, w, sf, mf, bary = x[keep], w[keep], sf[keep], mf[keep], bary[keep]
     gdim = mesh.geometry.dim
     if len(x) == 0:  # no slave facet of this rank near the master; collectives are behind us
-        empty = np.zeros(0)
-        return Pairs(empty, np.zeros((0, gdim)), empty, np.zeros((0, gdim)), empty,
-                     np.zeros((0, 0), dtype=PETSc.IntType), np.zeros((0, 0)))
+        return Pairs(np.zeros((0, n_q)), np.zeros((0, gdim)), np.zeros((0, n_q)), np.zeros((0, gdim)), np.zeros(0),
+                     np.zeros((0, 0), dtype=PETSc.IntType), np.zeros((0, n_q, 0)))
     xm = np.einsum("pv,pvd->pd", bary, master.vertices[mf])
     normal = np.einsum("pv,pvd->pd", bary, master.vertex_normals()[mf])
     normal /= np.linalg.norm(normal, axis=1)[:, None] if len(normal) else 1.0
@@ -233,51 +265,53 @@ def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_
     n_f = len(x) // n_q if n_q else 0
     facet = sf[::n_q] if n_q else sf
     area = w.reshape(n_f, n_q).sum(axis=1)
-
-    def mean(values):
-        return (w[:, None] * values.reshape(len(w), -1)).reshape(n_f, n_q, -1).sum(axis=1) / area[:, None]
-
-    weighted = (w / np.repeat(area, n_q))[:, None] * np.hstack([cs, cm])
-    dofs, coeffs = _merge(np.hstack([ds, dm]).reshape(n_f, -1), weighted.reshape(n_f, -1))
-    mean_normal = mean(normal)
+    # Row f holds its points' columns one after the other; merging them gives the facet's
+    # dofs, and each point's coefficients go to the merged columns of its own dofs.
+    point_dofs = np.hstack([ds, dm]).reshape(n_f, n_q, -1)
+    dofs, column = _merge(point_dofs.reshape(n_f, -1))
+    coeffs = np.zeros((n_f, n_q, dofs.shape[1]))
+    f, q, _ = np.indices(point_dofs.shape)
+    np.add.at(coeffs, (f, q, column.reshape(point_dofs.shape)), np.hstack([cs, cm]).reshape(point_dofs.shape))
+    w_facet = w.reshape(n_f, n_q)
+    mean_normal = (w_facet[..., None] * normal.reshape(n_f, n_q, -1)).sum(axis=1) / area[:, None]
     _, measure = slave.normals()
     h = measure[facet] ** (1.0 / fdim)
     ys, ym = slave.young[facet], master.young[mf[::n_q]] if n_q else np.zeros(0)
     # Harmonic mean: a stiff body pressing on a soft one is limited by the soft one.
     penalty = penalty_factor * 2 * ys * ym / (ys + ym) / h
     centre = slave.vertices[facet].mean(axis=1)
-    return Pairs(area, centre, mean(gap0)[:, 0], mean_normal, penalty, dofs, coeffs)
+    return Pairs(w_facet, centre, gap0.reshape(n_f, n_q), mean_normal, penalty, dofs, coeffs)
 
 
-def _merge(dofs, coeffs):
-    """Sum the coefficients of repeated dofs in each row; pad rows to equal length."""
+def _merge(dofs):
+    """The distinct dofs of each row, padded to equal length, and for each input entry
+    the column of its dof among them."""
     n, m = dofs.shape
     if n == 0:
-        return dofs.astype(PETSc.IntType), coeffs
+        return dofs.astype(PETSc.IntType), np.zeros((0, m), np.int64)
     key = np.arange(n)[:, None] * (dofs.max() + 1) + dofs
     unique, inverse = np.unique(key, return_inverse=True)
-    summed = np.bincount(inverse.ravel(), weights=coeffs.ravel())
     row, dof = unique // (dofs.max() + 1), unique % (dofs.max() + 1)
     counts = np.bincount(row, minlength=n)
     width = counts.max()
     slot = np.arange(len(unique)) - np.repeat(np.cumsum(counts) - counts, counts)
-    # Padding repeats each row's first dof with a zero coefficient: harmless under ADD_VALUES.
+    # Padding repeats each row's first dof, always with a zero coefficient: harmless under ADD_VALUES.
     out_dofs = np.repeat(dof[np.cumsum(counts) - counts][:, None], width, axis=1)
-    out_coeffs = np.zeros((n, width))
     out_dofs[row, slot] = dof
-    out_coeffs[row, slot] = summed
-    return out_dofs.astype(PETSc.IntType), out_coeffs
+    return out_dofs.astype(PETSc.IntType), slot[inverse.reshape(n, m)]
 
 
 def concatenate(pairs):
-    """Pairs of several surface pairs as one, rows padded to the widest."""
-    width = max(p.dofs.shape[1] if p.dofs.ndim == 2 else 0 for p in pairs)
+    """Pairs of several surface pairs (same quadrature) as one, rows padded to the widest."""
+    width = max(p.dofs.shape[1] for p in pairs)
 
     def pad(p, k):
         a = getattr(p, k)
-        if k not in ("dofs", "coeffs") or a.shape[1] == width:
-            return a
-        fill = np.repeat(a[:, :1], width - a.shape[1], axis=1) if k == "dofs" else np.zeros((len(a), width - a.shape[1]))
-        return np.hstack([a, fill])
+        extra = width - p.dofs.shape[1]
+        if k == "dofs":
+            return np.hstack([a, np.repeat(a[:, :1], extra, axis=1) if len(a) else np.zeros((0, extra), a.dtype)])
+        if k == "coeffs":
+            return np.concatenate([a, np.zeros(a.shape[:2] + (extra,))], axis=2)
+        return a
 
     return Pairs(**{k: np.concatenate([pad(p, k) for p in pairs]) for k in Pairs.__dataclass_fields__})

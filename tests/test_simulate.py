@@ -144,9 +144,11 @@ def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
 
 
 def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path):
-    """On a 3D mesh whose facets are larger than the contact zone the solver
-    finds no contact: the run says so instead of growing a shape."""
+    """A contact zone narrower than the spacing of the slave quadrature points
+    (here 1 um of indentation on the coarse 3D mesh: a zone ~ 0.01 mm wide) is
+    not seen: the run says so instead of growing a shape."""
     data = {"name": "too-coarse", "geometry": {"kind": "paralysis", "dim": 3, "capsule": False, "mesh": "coarse"},
+            "loading": {"indentation_mm": 0.0001},
             "poses": {"axial": {"sagittal_deg": 0.0}}, "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}]}
     with pytest.raises(RunError, match=r"too-coarse step 1 pose axial: no contact found .* refine the mesh"):
         run(run_config.parse(data), shared_tmp_path / "coarse", comm=comm)

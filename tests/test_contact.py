@@ -85,6 +85,24 @@ def test_bodies_apart(comm):
     assert max(abs(lo), abs(hi)) < 1e-10 * CARTILAGE.E_MPa
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_contact_zone_smaller_than_a_facet_is_seen(comm, dim):
+    """A sphere (cylinder in 2D) of radius 1 mm pressed 5 um into a block, both
+    meshed at 0.2 mm: the contact zone (radius ~0.07 mm) lies inside one or two
+    facets. The bodies must still not pass through each other: the deepest
+    penetration of any slave quadrature point stays a small part of the
+    indentation (a mean gap over the whole facet let them pass by all of it)."""
+    indentation = 0.005
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=dim, h_contact_mm=0.2, h_far_mm=0.2)
+    solver = _solver(mesh, cells, facets)
+    result = solver.solve(indentation * _down(dim), label=f"coarse sphere on plane {dim}D")
+    penetration = comm.allreduce(float(np.max(-solver.gaps(), initial=0.0)), op=MPI.MAX)
+    solver.destroy()
+    print(f"\n{dim}D: force {result.contact_force[-1]:.3e} N, deepest penetration {penetration / indentation:.2%}")
+    assert result.contact_force[-1] > 0  # on the slave (distal) body, pushing it back up
+    assert penetration < 0.1 * indentation
+
+
 def _hertz_2d(comm):
     mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=2, h_contact_mm=0.01, zone_mm=0.1)
     linear = LinearSolverParameters(rtol=1e-12, options_prefix="ranks_")

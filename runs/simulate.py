@@ -85,14 +85,14 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
                                [(Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT)],
                                Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
         try:
-            result = solver.solve(config.loading.indentation_mm * direction, label=label)
+            result = solver.solve_past_touch(direction, config.loading.indentation_mm, label=label)
         finally:
             solver.destroy()
         if not result.contact_area_mm2 > 0:
             # The indentation is imposed: no contact means the bodies passed through each
             # other unseen (a contact zone narrower than the spacing of the quadrature points).
             raise RunError(f"{label}: no contact found after pressing {config.loading.indentation_mm} mm past "
-                           "first touch; the contact zone falls between the contact quadrature points: refine the mesh "
+                           "first touch; the contact zone falls between the contact points: refine the mesh "
                            f"(geometry.mesh, now {config.joint.mesh.size_mm} mm)")
         sigma = result.sigma_h.x.array.copy()
         owned = result.sigma_h.function_space.dofmap.index_map.size_local

@@ -88,6 +88,7 @@ class ContactResult:
     dofs: int = 0
     active: np.ndarray = None  # final active set and multipliers, per pair of this rank
     multiplier: np.ndarray = None
+    touch_offset_mm: float = 0.0  # rigid approach the paired points still needed (solve_past_touch)
 
 
 class ContactSolver:
@@ -287,6 +288,32 @@ class ContactSolver:
         result.active, result.multiplier = active, multiplier
         result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,
                               postprocess_s=time.perf_counter() - t0)
+        return result
+
+    def touch_offset(self, direction):
+        """How much farther the loaded body must move rigidly along `direction` before
+        the gap of one of the paired slave points closes (0 if one already has).
+
+        The geometric first touch may be a corner, say the rim of a flattened cap,
+        pressing between the slave points of its facets: from there a small
+        indentation would close no gap the solver sees, and the bodies would pass
+        through each other. Measured from this touch instead, the indentation is
+        one the solver carries."""
+        d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+        P = self.pairs
+        closing = -(P.normal @ d) if len(P.normal) else np.zeros(0)  # gap closed per unit of motion
+        with np.errstate(divide="ignore"):
+            t = np.where(closing[:, None] > 0, P.gap0 / closing[:, None], np.inf)
+        first = self.comm.allreduce(float(t.min(initial=np.inf)), op=MPI.MIN)
+        return max(first, 0.0) if np.isfinite(first) else 0.0
+
+    def solve_past_touch(self, direction, indentation_mm, label=""):
+        """Solve with the loaded end moved `indentation_mm` along `direction` past the
+        first touch of the paired points (touch_offset)."""
+        d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+        offset = self.touch_offset(d)
+        result = self.solve((offset + indentation_mm) * d, label=label)
+        result.touch_offset_mm = offset
         return result
 
     def _conditions(self, load_displacement_mm):

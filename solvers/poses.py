@@ -48,7 +48,7 @@ def solve_pose(joint, comm, indentation_mm=0.010):
                            [(Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT)],
                            Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
     label = f"{joint.kind} sagittal {joint.sagittal_deg:+g} frontal {joint.frontal_deg:+g}"
-    result = solver.solve(load.displacement_mm, label=label)
+    result = solver.solve_past_touch(load.unit, load.indentation_mm, label=label)
     lo, _ = extremes(result.sigma_h)
     return {
         "pose": label,

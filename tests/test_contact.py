@@ -103,6 +103,22 @@ def test_a_contact_zone_smaller_than_a_facet_is_seen(comm, dim):
     assert penetration < 0.1 * indentation
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_touch_offset_closes_the_first_paired_gap(comm, dim):
+    """After the geometric first touch (a vertex on a facet), the slave points of a
+    coarse mesh are still apart; moving the loaded body rigidly by touch_offset
+    closes the first of their gaps, and no more."""
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=dim, h_contact_mm=0.2, h_far_mm=0.2)
+    solver = _solver(mesh, cells, facets)
+    d = _down(dim)
+    offset = solver.touch_offset(d)
+    solver._rigid_guess(offset * d, 1.0)
+    first = comm.allreduce(float(solver.gaps().min(initial=np.inf)), op=MPI.MIN)
+    solver.destroy()
+    assert offset > 1e-4  # the pole of the coarse sphere is a vertex, the points lie off it
+    assert abs(first) < 1e-3 * offset
+
+
 def _hertz_2d(comm):
     mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=2, h_contact_mm=0.01, zone_mm=0.1)
     linear = LinearSolverParameters(rtol=1e-12, options_prefix="ranks_")

@@ -7,6 +7,7 @@ import pytest
 from runs import config as run_config
 from runs.config import ConfigError
 from runs.simulate import RunError, run
+from solvers.contact import ContactSolver
 
 TIMING = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
@@ -143,12 +144,12 @@ def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
     assert numbers(resumed) == numbers(whole)
 
 
-def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path):
-    """A contact zone narrower than the spacing of the slave quadrature points
-    (here 1 um of indentation on the coarse 3D mesh: a zone ~ 0.01 mm wide) is
-    not seen: the run says so instead of growing a shape."""
-    data = {"name": "too-coarse", "geometry": {"kind": "paralysis", "dim": 3, "capsule": False, "mesh": "coarse"},
-            "loading": {"indentation_mm": 0.0001},
+def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path, monkeypatch):
+    """A pose whose contact solve finds no contact (here forced: the first touch is
+    placed 20 um too early, so the 10 um indentation leaves the bodies apart) stops
+    the run with the reason instead of growing a shape from a stress-free state."""
+    monkeypatch.setattr(ContactSolver, "touch_offset", lambda self, direction: -0.020)
+    data = {"name": "too-coarse", "geometry": {"kind": "paralysis", "dim": 2, "capsule": False, "mesh": "coarse"},
             "poses": {"axial": {"sagittal_deg": 0.0}}, "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}]}
     with pytest.raises(RunError, match=r"too-coarse step 1 pose axial: no contact found .* refine the mesh"):
         run(run_config.parse(data), shared_tmp_path / "coarse", comm=comm)

@@ -1,7 +1,11 @@
-"""Contact solver benchmark: sphere on plane (Hertz, 3D, nu = 0.49), 0.5 % indentation.
+"""Contact solver benchmark: sphere on plane (Hertz, nu = 0.49), 0.5 % indentation, in 3D or 2D.
 
-    env/run python3 benchmarks/contact.py            # writes benchmarks/results/contact_np1.json
-    env/run mpirun -n 2 python3 benchmarks/contact.py  # contact_np2.json, and summary.md from both
+    env/run python3 benchmarks/contact.py [--dim 2]  # writes benchmarks/results/contact_3d_np1.json
+    env/run mpirun -n 2 python3 benchmarks/contact.py [--dim 2]  # contact_3d_np2.json, and summary.md
+
+The 2D case (a cylinder on a block, plane strain) is there for the time to
+accuracy: there a uniform mesh fine enough to come within 1 % of the finest
+graded level fits in memory; in 3D it does not.
 
 Per mesh level, in one process:
   - contact: the project's solve (mesh graded towards the contact, CG + tuned GAMG);
@@ -10,9 +14,12 @@ Per mesh level, in one process:
   - naive: the contact solve on a uniform mesh with P2, CG and default GAMG
     (rigid-body near-nullspace only).
 Accuracy is judged against the finest graded level, sigma_h near the contact
-(within 0.3 mm; the clamped corners are singular).
+(within 0.3 mm; the clamped corners are singular). Time to accuracy is the
+total time (set-up and solve, not meshing) of the first level of each kind
+whose force and peak sigma_h are both within 1 % of that reference.
 """
 
+import argparse
 import json
 import pathlib
 import sys
@@ -32,16 +39,22 @@ from tests import hertz_geometries  # noqa: E402
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results"
 INDENTATION_MM = 0.005
-DOWN = np.array([0.0, 0.0, -1.0])
-GRADED = [dict(h_contact_mm=h, h_far_mm=0.25, zone_mm=0.1) for h in (0.02, 0.014, 0.01)]
-UNIFORM = [dict(h_contact_mm=h, h_far_mm=h, zone_mm=0.1) for h in (0.2, 0.15, 0.12)]
+ACCURACY = 0.01
+LEVELS = {  # h at the contact (mm): graded meshes (h_far 0.25 mm beyond the zone), uniform meshes
+    3: {"graded": (0.02, 0.014, 0.01), "uniform": (0.2, 0.15, 0.12, 0.1)},
+    2: {"graded": (0.004, 0.002, 0.001), "uniform": (0.04, 0.02, 0.01, 0.007, 0.005)},
+}
 
 
-def run(comm, mesh_kwargs, linear):
+def down(dim):
+    return -np.eye(dim)[dim - 1]
+
+
+def run(comm, dim, mesh_kwargs, linear):
     t0 = time.perf_counter()
-    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=3, **mesh_kwargs)
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=dim, **mesh_kwargs)
     loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
-                               Surface.PROXIMAL_ARTICULAR, DOWN)
+                               Surface.PROXIMAL_ARTICULAR, down(dim))
     t_mesh = time.perf_counter() - t0
     comm.Barrier()
     t0 = time.perf_counter()
@@ -49,7 +62,7 @@ def run(comm, mesh_kwargs, linear):
                            [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
                            Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED, linear_parameters=linear)
     t_setup = time.perf_counter() - t0
-    result = solver.solve(INDENTATION_MM * DOWN, label=str(mesh_kwargs))
+    result = solver.solve(INDENTATION_MM * down(dim), label=str(mesh_kwargs))
     t_total = time.perf_counter() - t0
     peak = _peak_near_contact(result.sigma_h, radius_mm=0.3)
     contact = {
@@ -57,11 +70,11 @@ def run(comm, mesh_kwargs, linear):
         "assembly_s": result.timings["elastic_assembly_s"] + result.timings["assembly_s"],
         "solve_s": result.timings["solve_s"], "total_s": t_total,
         "krylov_iterations": result.krylov_iterations, "active_set_iterations": result.active_set_iterations,
-        "force_N": float(result.contact_force[2]), "peak_abs_sigma_h_MPa": peak,
+        "force_N": float(result.contact_force[dim - 1]), "peak_abs_sigma_h_MPa": peak,
     }
     comm.Barrier()
     t0 = time.perf_counter()
-    its, t_assemble, t_solve = solver.solve_fixed_set(INDENTATION_MM * DOWN, result.active, result.multiplier)
+    its, t_assemble, t_solve = solver.solve_fixed_set(INDENTATION_MM * down(dim), result.active, result.multiplier)
     elastic = {"assembly_s": result.timings["elastic_assembly_s"] + t_assemble, "solve_s": t_solve,
                "total_s": result.timings["elastic_assembly_s"] + time.perf_counter() - t0,
                "krylov_iterations": its}
@@ -77,47 +90,94 @@ def _peak_near_contact(sigma_h, radius_mm):
     return W.mesh.comm.allreduce(float(np.abs(sigma_h.x.array[:n][near]).max(initial=0.0)), op=MPI.MAX)
 
 
-def main():
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dim", type=int, choices=(2, 3), default=3)
+    dim = parser.parse_args(argv).dim
     comm = MPI.COMM_WORLD
     project = LinearSolverParameters(method="gamg", options_prefix="project_")
     naive = LinearSolverParameters(method="naive_gamg", options_prefix="naive_")
     levels = []
-    for kwargs in GRADED:
-        contact, elastic = run(comm, kwargs, project)
+    for h in LEVELS[dim]["graded"]:
+        kwargs = dict(h_contact_mm=h, h_far_mm=0.25, zone_mm=0.1)
+        contact, elastic = run(comm, dim, kwargs, project)
         levels.append({"mesh": kwargs, "contact": contact, "elastic": elastic})
         if comm.rank == 0:
             print("graded", kwargs, contact, elastic, flush=True)
+    reference = levels[-1]["contact"]
     baseline = []
-    for kwargs in UNIFORM:
-        contact, _ = run(comm, kwargs, naive)
+    for h in LEVELS[dim]["uniform"]:
+        kwargs = dict(h_contact_mm=h, h_far_mm=h, zone_mm=0.1)
+        contact, _ = run(comm, dim, kwargs, naive)
         baseline.append({"mesh": kwargs, "contact": contact})
         if comm.rank == 0:
             print("naive uniform", kwargs, contact, flush=True)
+        if _accurate(contact, reference):
+            break  # finer uniform meshes only cost more
     if comm.rank == 0:
         RESULTS.mkdir(exist_ok=True)
-        out = {"ranks": comm.size, "problem": __doc__.splitlines()[0], "levels": levels, "naive_uniform": baseline}
-        (RESULTS / f"contact_np{comm.size}.json").write_text(json.dumps(out, indent=1))
+        out = {"ranks": comm.size, "dim": dim, "problem": __doc__.splitlines()[0], "levels": levels,
+               "naive_uniform": baseline, "time_to_accuracy": time_to_accuracy(levels, baseline)}
+        (RESULTS / f"contact_{dim}d_np{comm.size}.json").write_text(json.dumps(out, indent=1))
         summary = RESULTS / "summary.md"
-        files = sorted(RESULTS.glob("contact_np*.json"))
+        files = sorted(RESULTS.glob("contact_*d_np*.json"))
         summary.write_text(summarize([json.loads(f.read_text()) for f in files]))
         print(summary.read_text())
 
 
+def _errors(contact, reference):
+    return (contact["force_N"] / reference["force_N"] - 1,
+            contact["peak_abs_sigma_h_MPa"] / reference["peak_abs_sigma_h_MPa"] - 1)
+
+
+def _accurate(contact, reference):
+    return all(abs(e) <= ACCURACY for e in _errors(contact, reference))
+
+
+def time_to_accuracy(levels, baseline):
+    """Total time of the first graded and the first naive uniform level within ACCURACY of
+    the finest graded level; None where no level of that kind got there."""
+    reference = levels[-1]["contact"]
+
+    def first(rows):
+        hits = [lv["contact"] for lv in rows if _accurate(lv["contact"], reference)]
+        return {"dofs": hits[0]["dofs"], "total_s": hits[0]["total_s"]} if hits else None
+
+    project, naive = first(levels), first(baseline)
+    largest = max(baseline, key=lambda lv: lv["contact"]["dofs"])["contact"]
+    return {"accuracy": ACCURACY, "project": project, "naive": naive,
+            "speedup": naive["total_s"] / project["total_s"] if naive else None,
+            # Without a naive level that got there, its time is at least that of the largest tried.
+            "speedup_at_least": (naive or largest)["total_s"] / project["total_s"],
+            "naive_largest_dofs": largest["dofs"]}
+
+
 def summarize(runs):
-    lines = ["| ranks | mesh | h_contact (mm) | dofs | contact assembly (s) | contact solve (s) | Krylov it. per solve "
-             "| active-set it. | elastic solve (s) | elastic Krylov it. | force error vs finest | peak sigma_h error |",
-             "|" + "---|" * 12]
+    lines = ["| dim | ranks | mesh | h_contact (mm) | dofs | contact assembly (s) | contact solve (s) | total (s) "
+             "| Krylov it. per solve | active-set it. | elastic solve (s) | elastic Krylov it. | force error vs finest "
+             "| peak sigma_h error |",
+             "|" + "---|" * 14]
     for r in runs:
         ref = r["levels"][-1]["contact"]
         rows = [("graded", lv) for lv in r["levels"]] + [("uniform, naive GAMG", lv) for lv in r["naive_uniform"]]
         for kind, lv in rows:
             c, e = lv["contact"], lv.get("elastic")
+            force, peak = _errors(c, ref)
             lines.append(
-                f"| {r['ranks']} | {kind} | {lv['mesh']['h_contact_mm']} | {c['dofs']} | {c['assembly_s']:.2f} | "
-                f"{c['solve_s']:.2f} | {', '.join(map(str, c['krylov_iterations']))} | {c['active_set_iterations']} | "
+                f"| {r['dim']} | {r['ranks']} | {kind} | {lv['mesh']['h_contact_mm']} | {c['dofs']} | "
+                f"{c['assembly_s']:.2f} | {c['solve_s']:.2f} | {c['total_s']:.2f} | "
+                f"{', '.join(map(str, c['krylov_iterations']))} | {c['active_set_iterations']} | "
                 + (f"{e['solve_s']:.2f} | {e['krylov_iterations']} | " if e else "- | - | ")
-                + f"{c['force_N'] / ref['force_N'] - 1:+.2%} | "
-                f"{c['peak_abs_sigma_h_MPa'] / ref['peak_abs_sigma_h_MPa'] - 1:+.2%} |")
+                + f"{force:+.2%} | {peak:+.2%} |")
+    lines += ["", f"Time to accuracy (force and peak sigma_h within {ACCURACY:.0%} of the finest graded level):", "",
+              "| dim | ranks | project (dofs, s) | naive uniform (dofs, s) | speed-up |", "|---|---|---|---|---|"]
+    for r in runs:
+        t = r["time_to_accuracy"]
+        project = f"{t['project']['dofs']}, {t['project']['total_s']:.2f}"
+        naive = (f"{t['naive']['dofs']}, {t['naive']['total_s']:.2f}" if t["naive"]
+                 else f"not reached up to {t['naive_largest_dofs']} dofs")
+        speedup = f"{t['speedup']:.1f}x" if t["speedup"] else f">= {t['speedup_at_least']:.1f}x"
+        lines.append(f"| {r['dim']} | {r['ranks']} | {project} | {naive} | {speedup} |")
     return "\n".join(lines) + "\n"
 
 

@@ -2,16 +2,20 @@
 
 Per paired slave quadrature point q the linearised gap is
 g_q(u) = g0_q + N_q . u, N_q = [phi_slave n, -phi_master n] on the dofs of
-both facets. Each slave facet f carries one pressure, on its points in
-contact A_f (the active set is a set of points): with W_f = sum_{q in A_f} w_q,
-the facet's gap is the mean G_f = sum_{q in A_f} w_q g_q / W_f = G0_f + N_f . u
-and its pressure p_f = max(0, lambda_f - eps_f G_f): a penalty with
-augmented-Lagrangian (Uzawa) multipliers lambda, so that the penetration
-shrinks with the updates instead of with a larger, worse conditioned eps. A
-point is in contact where lambda_f - eps_f g_q > 0. With the active set fixed
-the problem is linear:
+both facets. Each slave facet f (area A_f) carries one constraint, on its
+points in contact (the active set is a set of points): with W_f the weight of
+those points, the facet's gap is their mean G_f = G0_f + N_f . u and its force
+A_f p_f, p_f = max(0, lambda_f - eps_f G_f): a penalty with augmented-
+Lagrangian (Uzawa) multipliers lambda, so that the penetration shrinks with
+the updates instead of with a larger, worse conditioned eps. The penalty
+weighs the whole facet, not W_f: a facet touching with one point would
+otherwise be a soft spring and its multiplier converge slowly. A point is in
+contact where lambda_f - eps_f g_q > 0. With the active set fixed the problem
+is linear:
 
-    (K + sum_f W_f eps_f N_f^T N_f) u = sum_f W_f (lambda_f - eps_f G0_f) N_f^T.
+    (K + sum_f A_f eps_f N_f^T N_f) u = sum_f A_f (lambda_f - eps_f G0_f) N_f^T.
+
+p_f is the facet's force over its whole area; the contact area sums W_f.
 
 dolfinx has no form for the coupling, so it is added to the assembled PETSc
 matrix with global dof numbers. The union of the elastic sparsity and the
@@ -204,14 +208,15 @@ class ContactSolver:
     def _assemble(self, active, multiplier):
         P = self.pairs
         W, G0, N = P.restricted(active)
+        area = P.weights.sum(axis=1)
         self.K0.copy(self.K, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
-        scale = W * P.penalty
+        scale = area * P.penalty
         pressed = np.flatnonzero(W > 0)
         for f in pressed:
             self.K.setValues(P.dofs[f], P.dofs[f], scale[f] * np.outer(N[f], N[f]), addv=PETSc.InsertMode.ADD)
         self.K.assemble()
         self.b.set(0.0)
-        load = (W * (multiplier - P.penalty * G0))[pressed, None] * N[pressed]
+        load = (area * (multiplier - P.penalty * G0))[pressed, None] * N[pressed]
         self.b.setValues(P.dofs[pressed].ravel(), load.ravel(), addv=PETSc.InsertMode.ADD)
         self.b.assemble()
 
@@ -339,10 +344,11 @@ class ContactSolver:
         return self._linear_solve(self._conditions(load_displacement_mm), active, multiplier)
 
     def _result(self, pressure, contact_measure, penetration, iterations, krylov):
-        """`pressure` per facet acts on `contact_measure` of it (its points in contact)."""
+        """`pressure` per facet is its force over its area; `contact_measure` the weight of
+        its points in contact."""
         P, comm = self.pairs, self.comm
         sigma_h = self.stress.project()
-        local = ((contact_measure * pressure)[:, None] * P.normal).sum(axis=0) if len(pressure) else 0.0
+        local = ((P.weights.sum(axis=1) * pressure)[:, None] * P.normal).sum(axis=0) if len(pressure) else 0.0
         force = comm.allreduce(local + np.zeros(self.V.mesh.geometry.dim), op=MPI.SUM)
         area = comm.allreduce(float(contact_measure[pressure > 0].sum()), op=MPI.SUM)
         peak = comm.allreduce(float(pressure.max(initial=0.0)), op=MPI.MAX)

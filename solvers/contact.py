@@ -56,8 +56,10 @@ class ContactParameters:
     search_radius_mm: float = 0.3  # slave points farther than this from the master never pair
     displacement_degree: int = 2
     # The first active set: where the gap is closed once the loaded body has moved rigidly by
-    # this fraction of the load. 1/2 gives the exact Hertz radius, sqrt(R delta).
-    initial_overlap_fraction: float = 0.5
+    # this fraction of the load (1/2 gives the Hertz radius in 3D). Start small: all points
+    # that press join at once, but a facet sheds its points one solve at a time (in 2D,
+    # 1/2 took 13-15 active-set iterations, 1/4 takes 4).
+    initial_overlap_fraction: float = 0.25
 
     def __post_init__(self):
         checks = {

@@ -291,7 +291,7 @@ class ContactSolver:
         # The pressure of the state solved for: points that would join at a settled
         # iteration (within active_set_tolerance) carry none.
         pressure = np.where(pressed, np.maximum(trial, 0.0), 0.0)
-        result = self._result(pressure, P.restricted(active)[0], penetration, iteration, krylov)
+        result = self._result(pressure, W, penetration, iteration, krylov)
         result.active, result.multiplier = active, multiplier
         result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,
                               postprocess_s=time.perf_counter() - t0)

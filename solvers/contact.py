@@ -17,6 +17,14 @@ is linear:
 
 p_f is the facet's force over its whole area; the contact area sums W_f.
 
+The active-set iterations come in two phases. First the penalty alone, with
+loose linear solves (unsettled_rtol) warm-started from each other: these only
+move the set, mostly shedding a ring of rim facets per iteration after the
+first set overshoots. Once the set has settled, solves are accurate and the
+multiplier updates start. The multipliers thus never see a loose solve, and
+the result does not depend on it (nor on the preconditioner, i.e. the number
+of ranks). One preconditioner, built for the first set, serves all of them.
+
 dolfinx has no form for the coupling, so it is added to the assembled PETSc
 matrix with global dof numbers. The union of the elastic sparsity and the
 coupling of every candidate pair is built once per pairing; each active-set
@@ -50,8 +58,10 @@ class ContactParameters:
     # Points at the rim of the contact zone, with pressure ~ 0, may flip state forever;
     # the set counts as settled when at most this fraction of the active points change.
     active_set_tolerance: float = 0.002
-    # Rebuild the preconditioner only when more than this fraction of points changed state.
-    preconditioner_rebuild_fraction: float = 0.05
+    # Krylov tolerance of the first active-set iterations, with the penalty alone: they only
+    # find which points press. Once that set has settled, the solves are to the linear
+    # solver's own rtol, and the augmented-Lagrangian updates start.
+    unsettled_rtol: float = 1e-5
     quadrature_degree: int = 4
     search_radius_mm: float = 0.3  # slave points farther than this from the master never pair
     displacement_degree: int = 2
@@ -67,7 +77,7 @@ class ContactParameters:
             "penetration_rtol": (0 < self.penetration_rtol < 1, "in (0, 1)"),
             "max_active_set_iterations": (self.max_active_set_iterations >= 1, ">= 1"),
             "active_set_tolerance": (0 <= self.active_set_tolerance < 1, "in [0, 1)"),
-            "preconditioner_rebuild_fraction": (0 <= self.preconditioner_rebuild_fraction <= 1, "in [0, 1]"),
+            "unsettled_rtol": (0 < self.unsettled_rtol < 1, "in (0, 1)"),
             "quadrature_degree": (1 <= self.quadrature_degree <= 10, "in [1, 10]"),
             "search_radius_mm": (self.search_radius_mm > 0, "> 0"),
             "initial_overlap_fraction": (0 <= self.initial_overlap_fraction <= 1, "in [0, 1]"),
@@ -250,43 +260,58 @@ class ContactSolver:
         active = self.gaps() < 0
         multiplier = np.zeros(len(P.penalty))
         self._rigid_guess(load_displacement_mm, 1.0)
+        # The preconditioner of the first solve serves the whole solve: the active-set
+        # iterations change the operator only by the penalty of rim facets.
         self.ksp.getPC().setReusePreconditioner(False)
+        tight = self.ksp.getTolerances()[0]
+        rtol = max(tight, p.unsettled_rtol)
         krylov, t_assemble, t_solve = [], 0.0, 0.0
-        for iteration in range(1, p.max_active_set_iterations + 1):
-            its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
-            krylov.append(its)
-            t_assemble, t_solve = t_assemble + dt_assemble, t_solve + dt_solve
-            g = self.gaps()
-            W, G = P.mean(active, g)
-            pressed = W > 0
-            # Facets not enforced in this solve keep a zero multiplier: their gap is
-            # the unconstrained overlap, and a multiplier from it would overshoot.
-            trial = multiplier - P.penalty * G
-            # Points join where they would press; they leave only with their whole facet.
-            # Letting single points leave made rim facets cycle between two subsets.
-            joining = (multiplier[:, None] - P.penalty[:, None] * g) > 0
-            new_active = (active & (pressed & (trial > 0))[:, None]) | joining
-            changed, n_active = (self.comm.allreduce(int(np.count_nonzero(x)), op=MPI.SUM)
-                                 for x in (new_active != active, new_active))
-            # With multipliers a facet may also be held open; both errors count.
-            gap_error = np.abs(G[pressed]) if p.augmented_lagrangian else -G[pressed]
-            penetration = self.comm.allreduce(float(np.max(gap_error, initial=0.0)), op=MPI.MAX)
-            settled = (changed <= p.active_set_tolerance * n_active
-                       and (not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale))
-            if monitor is not None:
-                monitor(iteration, krylov[-1], changed, n_active, penetration)
-            if settled:
-                break
-            if p.augmented_lagrangian:
-                multiplier = np.where(pressed & new_active.any(axis=1), np.maximum(trial, 0.0), 0.0)
-            self.ksp.getPC().setReusePreconditioner(changed <= p.preconditioner_rebuild_fraction * n_active)
-            active = new_active
-        else:
-            raise ActiveSetError(
-                f"contact active set did not settle for load case {label!r}: after iteration "
-                f"{iteration} {changed} points changed state, max penetration {penetration:.3e} mm "
-                f"(allowed {p.penetration_rtol * scale:.3e} mm)"
-            )
+        try:
+            for iteration in range(1, p.max_active_set_iterations + 1):
+                self.ksp.setTolerances(rtol=rtol)
+                its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
+                self.ksp.getPC().setReusePreconditioner(True)
+                krylov.append(its)
+                t_assemble, t_solve = t_assemble + dt_assemble, t_solve + dt_solve
+                g = self.gaps()
+                W, G = P.mean(active, g)
+                pressed = W > 0
+                # Facets not enforced in this solve keep a zero multiplier: their gap is
+                # the unconstrained overlap, and a multiplier from it would overshoot.
+                trial = multiplier - P.penalty * G
+                # Points join where they would press; they leave only with their whole facet.
+                # Letting single points leave made rim facets cycle between two subsets.
+                joining = (multiplier[:, None] - P.penalty[:, None] * g) > 0
+                new_active = (active & (pressed & (trial > 0))[:, None]) | joining
+                changed, n_active = (self.comm.allreduce(int(np.count_nonzero(x)), op=MPI.SUM)
+                                     for x in (new_active != active, new_active))
+                # With multipliers a facet may also be held open; both errors count.
+                gap_error = np.abs(G[pressed]) if p.augmented_lagrangian else -G[pressed]
+                penetration = self.comm.allreduce(float(np.max(gap_error, initial=0.0)), op=MPI.MAX)
+                set_settled = changed <= p.active_set_tolerance * n_active
+                settled = set_settled and (not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale)
+                if monitor is not None:
+                    monitor(iteration, krylov[-1], changed, n_active, penetration)
+                if rtol > tight:
+                    # Loose solves only move the set; the multipliers are updated from accurate
+                    # solves alone, so that the result does not depend on the loose solves' errors
+                    # (which differ with the preconditioner, and so with the number of ranks).
+                    rtol = tight if set_settled else rtol
+                    active = new_active
+                    continue
+                if settled:
+                    break
+                if p.augmented_lagrangian:
+                    multiplier = np.where(pressed & new_active.any(axis=1), np.maximum(trial, 0.0), 0.0)
+                active = new_active
+            else:
+                raise ActiveSetError(
+                    f"contact active set did not settle for load case {label!r}: after iteration "
+                    f"{iteration} {changed} points changed state, max penetration {penetration:.3e} mm "
+                    f"(allowed {p.penetration_rtol * scale:.3e} mm)"
+                )
+        finally:
+            self.ksp.setTolerances(rtol=tight)
         t0 = time.perf_counter()
         # The pressure of the state solved for: points that would join at a settled
         # iteration (within active_set_tolerance) carry none.

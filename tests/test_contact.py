@@ -119,24 +119,54 @@ def test_touch_offset_closes_the_first_paired_gap(comm, dim):
     assert abs(first) < 1e-3 * offset
 
 
-def _hertz_2d(comm):
+def _hertz_2d(comm, unsettled_rtol):
     mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=2, h_contact_mm=0.01, zone_mm=0.1)
     linear = LinearSolverParameters(rtol=1e-12, options_prefix="ranks_")
-    result = _solver(mesh, cells, facets, linear_parameters=linear).solve(INDENTATION_MM * _down(2))
+    parameters = ContactParameters(unsettled_rtol=unsettled_rtol)
+    result = _solver(mesh, cells, facets, parameters=parameters, linear_parameters=linear).solve(
+        INDENTATION_MM * _down(2))
     lo, hi = extremes(result.sigma_h)
     return result.contact_force[-1], max(abs(lo), abs(hi))
 
 
-def test_one_and_two_ranks_agree(comm):
+# Accurate solves throughout, and the default loose first iterations: the loose solves
+# only move the set, so the ranks' different preconditioners must not show in the result.
+@pytest.mark.parametrize("unsettled_rtol", [1e-12, ContactParameters().unsettled_rtol])
+def test_one_and_two_ranks_agree(comm, unsettled_rtol):
     """A COMM_WORLD solve on 2 ranks against a COMM_SELF solve of the same mesh on rank 0."""
     if comm.size == 1:
         pytest.skip("needs mpirun -n 2")
-    parallel = _hertz_2d(comm)
-    serial = _hertz_2d(MPI.COMM_SELF) if comm.rank == 0 else None
+    parallel = _hertz_2d(comm, unsettled_rtol)
+    serial = _hertz_2d(MPI.COMM_SELF, unsettled_rtol) if comm.rank == 0 else None
     serial = comm.bcast(serial, root=0)
     print(f"\n1 vs 2 ranks: force {parallel[0] / serial[0] - 1:.1e}, peak |sigma_h| {parallel[1] / serial[1] - 1:.1e}")
     assert parallel[0] == pytest.approx(serial[0], rel=1e-6)
     assert parallel[1] == pytest.approx(serial[1], rel=1e-6)
+
+
+def test_loose_first_iterations_reach_the_accurate_state(comm):
+    """The first active-set iterations solve loosely (unsettled_rtol) with the penalty
+    alone; accurate solves and the multiplier updates follow once the set has settled.
+    That ends within the contact tolerance of accurate solves throughout: the paths stop
+    their multiplier updates at different iterations, so force and stress agree to the
+    allowed penetration (penetration_rtol), not to the Krylov tolerance."""
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=2, h_contact_mm=0.01, zone_mm=0.1)
+    solver = _solver(mesh, cells, facets)
+    states = []
+    for rtol in (ContactParameters().unsettled_rtol, 1e-9):
+        solver.parameters = ContactParameters(unsettled_rtol=rtol)
+        result = solver.solve(INDENTATION_MM * _down(2))
+        states.append((result.contact_force[-1], max(abs(v) for v in extremes(result.sigma_h)),
+                       comm.allreduce(int(result.active.sum()), op=MPI.SUM), result.krylov_iterations))
+    solver.destroy()
+    (loose_force, loose_peak, loose_points, loose_its), (force, peak, points, its) = states
+    print(f"\nKrylov iterations: loose first {loose_its}, accurate throughout {its}; points in contact "
+          f"{loose_points} and {points}; force {loose_force / force - 1:.1e}, peak {loose_peak / peak - 1:.1e}")
+    tolerance = ContactParameters().penetration_rtol
+    assert abs(loose_points - points) <= 0.02 * points
+    assert loose_force == pytest.approx(force, rel=tolerance)
+    assert loose_peak == pytest.approx(peak, rel=tolerance)
+    assert sum(loose_its) < sum(its)
 
 
 def test_active_set_cap_names_case_and_iteration(comm):
@@ -148,7 +178,8 @@ def test_active_set_cap_names_case_and_iteration(comm):
 
 
 @pytest.mark.parametrize("key,value", [("penalty_factor", -1.0), ("max_active_set_iterations", 0),
-                                       ("penetration_rtol", 2.0), ("search_radius_mm", 0.0)])
+                                       ("penetration_rtol", 2.0), ("search_radius_mm", 0.0),
+                                       ("unsettled_rtol", 0.0)])
 def test_parameters_are_validated(key, value):
     with pytest.raises(ValueError, match=key):
         ContactParameters(**{key: value})

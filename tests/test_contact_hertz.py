@@ -25,7 +25,9 @@ from solvers.elasticity import Material
 from tests import hertz_geometries
 
 RADIUS_MM = 1.0
-INDENTATION_MM = 0.005  # delta / R = 0.5 %
+# delta / R = 0.5 % and 2 %, the ends of the range the solver is verified for. The mesh
+# scales with the Hertz radius a ~ sqrt(R delta), so both resolve a by as many facets.
+INDENTATIONS_MM = (0.005, 0.02)
 DOWN = np.array([0.0, 0.0, -1.0])
 
 
@@ -62,23 +64,39 @@ def _fit(r, p, a_guess):
     return np.sqrt(c0), np.sqrt(-c0 / c1)
 
 
-def _solve(comm, build, nu):
-    mesh, cells, facets = build(comm=comm, dim=3, radius_mm=RADIUS_MM, h_contact_mm=0.01, zone_mm=0.075)
+def _solve(comm, build, nu, indentation):
+    scale = np.sqrt(indentation / INDENTATIONS_MM[0])
+    mesh, cells, facets = build(comm=comm, dim=3, radius_mm=RADIUS_MM, h_contact_mm=0.01 * scale,
+                                zone_mm=0.075 * scale)
     loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
                                Surface.PROXIMAL_ARTICULAR, DOWN)
     material = Material(1.1, nu)
     solver = ContactSolver(mesh, cells, facets, {Body.PROXIMAL: material, Body.DISTAL: material},
                            [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
                            Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
-    return mesh, solver, solver.solve(INDENTATION_MM * DOWN, label=f"{build.__name__} nu={nu}")
+    return mesh, solver, solver.solve(indentation * DOWN, label=f"{build.__name__} nu={nu}")
+
+
+def _cases():
+    """Both geometries, two Poisson ratios, both indentations. At delta / R = 2 % and
+    nu = 0.49 the force is 6.5-8 % below Hertz, measured at 2a, 3a and 4a alike and only
+    0.7 % closer with h halved: the finite, nearly incompressible bodies are no longer
+    half-spaces there (nu = 0.3: -3 %). Strict xfails, so that a fix shows."""
+    cases = []
+    for build, R_star in ((hertz_geometries.sphere_on_sphere, RADIUS_MM / 2), (hertz_geometries.sphere_on_plane, RADIUS_MM)):
+        for nu in (0.49, 0.3):
+            for indentation in INDENTATIONS_MM:
+                marks = ([pytest.mark.xfail(strict=True, reason="force 6.5-8 % below Hertz at 2 %, nu = 0.49")]
+                         if nu == 0.49 and indentation > 0.01 else [])
+                cases.append(pytest.param(build, R_star, nu, indentation, marks=marks,
+                                          id=f"{build.__name__}-nu{nu}-{indentation / RADIUS_MM:.1%}"))
+    return cases
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("nu", [0.49, 0.3])
-@pytest.mark.parametrize("build,R_star", [(hertz_geometries.sphere_on_sphere, RADIUS_MM / 2),
-                                          (hertz_geometries.sphere_on_plane, RADIUS_MM)])
-def test_hertz(comm, build, R_star, nu):
-    mesh, solver, result = _solve(comm, build, nu)
+@pytest.mark.parametrize("build,R_star,nu,indentation", _cases())
+def test_hertz(comm, build, R_star, nu, indentation):
+    mesh, solver, result = _solve(comm, build, nu, indentation)
     E = 1.1
     E_star = 1 / (2 * (1 - nu**2) / E)
     force = result.contact_force[2]
@@ -99,8 +117,7 @@ def test_hertz(comm, build, R_star, nu):
     p0_fit, a_fit = _fit(r, p, a_hertz)
     errors = {"force": force / force_hertz - 1, "radius": a_fit / a_hertz - 1, "peak": p0_fit / p0_hertz - 1,
               "raw peak": result.peak_pressure_mpa / p0_hertz - 1}
-    print(f"\n{build.__name__} nu={nu}: " + ", ".join(f"{k} {v:+.2%}" for k, v in errors.items()))
+    print(f"\n{build.__name__} nu={nu} delta/R={indentation / RADIUS_MM:.1%}: " + ", ".join(f"{k} {v:+.2%}" for k, v in errors.items()))
     assert abs(errors["force"]) < 0.05
     assert abs(errors["radius"]) < 0.10
     assert abs(errors["peak"]) < 0.10
-    assert INDENTATION_MM / RADIUS_MM <= 0.02

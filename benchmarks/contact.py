@@ -178,7 +178,27 @@ def summarize(runs):
                  else f"not reached up to {t['naive_largest_dofs']} dofs")
         speedup = f"{t['speedup']:.1f}x" if t["speedup"] else f">= {t['speedup_at_least']:.1f}x"
         lines.append(f"| {r['dim']} | {r['ranks']} | {project} | {naive} | {speedup} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + [""] + targets(runs)) + "\n"
+
+
+def targets(runs):
+    """The issue's targets, measured: per run the Krylov growth of the plain elastic solve
+    (the contact solve's first iterations are loose, so its counts mix tolerances) and the
+    cost of the contact solve over the elastic one per level; per dim the 2-rank speed-up
+    of the finest level's contact solve."""
+    lines = ["| dim | ranks | elastic Krylov it., coarsest to finest (target <= 1.5x) "
+             "| contact / elastic solve time per level (target <= 3x) |", "|---|---|---|---|"]
+    for r in runs:
+        its = [lv["elastic"]["krylov_iterations"] for lv in r["levels"]]
+        ratios = [lv["contact"]["total_s"] / lv["elastic"]["total_s"] for lv in r["levels"]]
+        lines.append(f"| {r['dim']} | {r['ranks']} | {' -> '.join(map(str, its))}: {its[-1] / its[0]:.2f}x "
+                     f"| {', '.join(f'{x:.2f}x' for x in ratios)} |")
+    lines += ["", "| dim | finest level, 1 rank / 2 ranks (target >= 1.5x) |", "|---|---|"]
+    for dim in sorted({r["dim"] for r in runs}):
+        by_ranks = {r["ranks"]: r["levels"][-1]["contact"]["total_s"] for r in runs if r["dim"] == dim}
+        if 1 in by_ranks and 2 in by_ranks:
+            lines.append(f"| {dim} | {by_ranks[1]:.2f} s / {by_ranks[2]:.2f} s = {by_ranks[1] / by_ranks[2]:.2f}x |")
+    return lines
 
 
 if __name__ == "__main__":

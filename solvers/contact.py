@@ -55,8 +55,9 @@ class ContactParameters:
     augmented_lagrangian: bool = True
     penetration_rtol: float = 2e-3  # allowed penetration / |applied displacement|
     max_active_set_iterations: int = 30
-    # Points at the rim of the contact zone, with pressure ~ 0, may flip state forever;
-    # the set counts as settled when at most this fraction of the active points change.
+    # Points at the rim of the contact zone, with pressure ~ 0, may flip state forever; the
+    # set counts as settled when the points that change state carry at most this fraction
+    # of the contact load (|pressure| x point weight, the would-be pressure of a joining one).
     active_set_tolerance: float = 0.002
     # Krylov tolerance of the first active-set iterations, with the penalty alone: they only
     # find which points press. Once that set has settled, the solves are to the linear
@@ -281,14 +282,20 @@ class ContactSolver:
                 trial = multiplier - P.penalty * G
                 # Points join where they would press; they leave only with their whole facet.
                 # Letting single points leave made rim facets cycle between two subsets.
-                joining = (multiplier[:, None] - P.penalty[:, None] * g) > 0
+                outside = multiplier[:, None] - P.penalty[:, None] * g  # pressure a point would take
+                joining = outside > 0
                 new_active = (active & (pressed & (trial > 0))[:, None]) | joining
+                flips = new_active != active
+                point_pressure = np.where(active, trial[:, None], outside)
                 changed, n_active = (self.comm.allreduce(int(np.count_nonzero(x)), op=MPI.SUM)
-                                     for x in (new_active != active, new_active))
+                                     for x in (flips, new_active))
+                changed_load, load = (self.comm.allreduce(float(np.sum(x)), op=MPI.SUM) for x in
+                                      (P.weights * np.abs(point_pressure) * flips,
+                                       P.weights * np.maximum(point_pressure, 0.0) * active))
                 # With multipliers a facet may also be held open; both errors count.
                 gap_error = np.abs(G[pressed]) if p.augmented_lagrangian else -G[pressed]
                 penetration = self.comm.allreduce(float(np.max(gap_error, initial=0.0)), op=MPI.MAX)
-                set_settled = changed <= p.active_set_tolerance * n_active
+                set_settled = changed_load <= p.active_set_tolerance * load
                 settled = set_settled and (not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale)
                 if monitor is not None:
                     monitor(iteration, krylov[-1], changed, n_active, penetration)
@@ -307,7 +314,8 @@ class ContactSolver:
             else:
                 raise ActiveSetError(
                     f"contact active set did not settle for load case {label!r}: after iteration "
-                    f"{iteration} {changed} points changed state, max penetration {penetration:.3e} mm "
+                    f"{iteration} {changed} points changed state, carrying {changed_load / max(load, 1e-300):.2%} "
+                    f"of the load, max penetration {penetration:.3e} mm "
                     f"(allowed {p.penetration_rtol * scale:.3e} mm)"
                 )
         finally:

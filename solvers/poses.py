@@ -50,7 +50,7 @@ def solve_pose(joint, comm, indentation_mm=0.010):
     label = f"{joint.kind} sagittal {joint.sagittal_deg:+g} frontal {joint.frontal_deg:+g}"
     result = solver.solve_past_touch(load.unit, load.indentation_mm, label=label)
     lo, _ = extremes(result.sigma_h)
-    return {
+    row = {
         "pose": label,
         "dofs": result.dofs,
         "force_mN": 1e3 * float(np.linalg.norm(result.contact_force)),
@@ -63,6 +63,8 @@ def solve_pose(joint, comm, indentation_mm=0.010):
         "mesh_s": t_mesh,
         "solve_s": time.perf_counter() - t1,
     }
+    solver.destroy()
+    return row
 
 
 def markdown(rows, comm_size, mesh_size_mm):

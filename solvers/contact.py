@@ -98,7 +98,7 @@ class ContactResult:
     contact_area_mm2: float
     max_penetration_mm: float
     peak_pressure_mpa: float
-    pressure_mpa: np.ndarray  # per pair of this rank (solver.pairs), for post-processing
+    pressure_mpa: np.ndarray  # per pair of this rank (solver.pairs), < 0 on a leaving rim facet
     active_set_iterations: int
     krylov_iterations: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
@@ -321,9 +321,10 @@ class ContactSolver:
         finally:
             self.ksp.setTolerances(rtol=tight)
         t0 = time.perf_counter()
-        # The pressure of the state solved for: points that would join at a settled
-        # iteration (within active_set_tolerance) carry none.
-        pressure = np.where(pressed, np.maximum(trial, 0.0), 0.0)
+        # The pressure of the state solved for, so that the force balances the support's
+        # reaction: points that would join at the settled iteration carry none, and facets
+        # that would leave (within active_set_tolerance of the load) keep their slight tension.
+        pressure = np.where(pressed, trial, 0.0)
         result = self._result(pressure, W, penetration, iteration, krylov)
         result.active, result.multiplier = active, multiplier
         result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,

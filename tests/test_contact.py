@@ -66,12 +66,18 @@ def test_flat_on_flat(comm, dim, shared_tmp_path):
     assert (shared_tmp_path / f"flat{dim}.xdmf").exists()
 
 
-@pytest.mark.parametrize("build", [hertz_geometries.flat_on_flat, hertz_geometries.sphere_on_sphere])
-def test_equilibrium(comm, build):
-    """The support reaction (from the elastic stresses) balances the contact force (from the pressures)."""
-    mesh, cells, facets = build(comm, dim=2)
-    result = _solver(mesh, cells, facets).solve(INDENTATION_MM * _down(2), label=build.__name__)
-    assert np.linalg.norm(result.reaction - result.contact_force) < 0.01 * np.linalg.norm(result.contact_force)
+@pytest.mark.parametrize("build,dim,kwargs", [(hertz_geometries.flat_on_flat, 2, {}),
+                                              (hertz_geometries.sphere_on_sphere, 2, {}),
+                                              (hertz_geometries.sphere_on_plane, 3, {"h_contact_mm": 0.03})])
+def test_equilibrium(comm, build, dim, kwargs):
+    """The support reaction (from the elastic stresses) balances the contact force (from the
+    pressures), to far better than the issue's 1 %: a settled state may keep slight tension
+    on rim facets that would leave, and the reported force must count it."""
+    mesh, cells, facets = build(comm, dim=dim, **kwargs)
+    result = _solver(mesh, cells, facets).solve(INDENTATION_MM * _down(dim), label=build.__name__)
+    imbalance = np.linalg.norm(result.reaction - result.contact_force) / np.linalg.norm(result.contact_force)
+    print(f"\n{build.__name__} {dim}D: reaction - force {imbalance:.1e} of the force")
+    assert imbalance < 1e-4
     assert result.contact_force[-1] > 0
 
 

@@ -325,7 +325,7 @@ class ContactSolver:
         # reaction: points that would join at the settled iteration carry none, and facets
         # that would leave (within active_set_tolerance of the load) keep their slight tension.
         pressure = np.where(pressed, trial, 0.0)
-        result = self._result(pressure, W, penetration, iteration, krylov)
+        result = self._result(pressure, active, penetration, iteration, krylov)
         result.active, result.multiplier = active, multiplier
         result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,
                               postprocess_s=time.perf_counter() - t0)
@@ -342,9 +342,9 @@ class ContactSolver:
         one the solver carries."""
         d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
         P = self.pairs
-        closing = -(P.normal @ d) if len(P.normal) else np.zeros(0)  # gap closed per unit of motion
+        closing = -(P.normal @ d)  # gap closed per unit of motion, per point
         with np.errstate(divide="ignore"):
-            t = np.where(closing[:, None] > 0, P.gap0 / closing[:, None], np.inf)
+            t = np.where(closing > 0, P.gap0 / closing, np.inf)
         first = self.comm.allreduce(float(t.min(initial=np.inf)), op=MPI.MIN)
         return max(first, 0.0) if np.isfinite(first) else 0.0
 
@@ -379,13 +379,13 @@ class ContactSolver:
         self.ksp.getPC().setReusePreconditioner(False)
         return self._linear_solve(self._conditions(load_displacement_mm), active, multiplier)
 
-    def _result(self, pressure, contact_measure, penetration, iterations, krylov):
-        """`pressure` per facet is its force over its area; `contact_measure` the weight of
-        its points in contact."""
+    def _result(self, pressure, active, penetration, iterations, krylov):
+        """`pressure` per facet is its force over its area, acting on its points in `active`."""
         P, comm = self.pairs, self.comm
         sigma_h = self.stress.project()
-        local = ((P.weights.sum(axis=1) * pressure)[:, None] * P.normal).sum(axis=0) if len(pressure) else 0.0
+        local = ((P.weights.sum(axis=1) * pressure)[:, None] * P.normal_over(active)).sum(axis=0)
         force = comm.allreduce(local + np.zeros(self.V.mesh.geometry.dim), op=MPI.SUM)
+        contact_measure = np.where(active, P.weights, 0.0).sum(axis=1)
         area = comm.allreduce(float(contact_measure[pressure > 0].sum()), op=MPI.SUM)
         peak = comm.allreduce(float(pressure.max(initial=0.0)), op=MPI.MAX)
         return ContactResult(self.u, sigma_h, force, self.reaction(), area, penetration, peak, pressure,

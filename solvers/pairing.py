@@ -194,7 +194,7 @@ class Pairs:
     weights: np.ndarray  # (n, q) quadrature weights of the slave facet points, mm^2 (mm in 2D)
     centre: np.ndarray  # (n, gdim) slave facet centroid
     gap0: np.ndarray  # (n, q) initial normal gap, > 0 when apart
-    normal: np.ndarray  # (n, gdim) mean master outward unit normal over the facet
+    normal: np.ndarray  # (n, q, gdim) master outward unit normal at each point
     penalty: np.ndarray  # (n,) penalty parameter, MPa/mm
     dofs: np.ndarray  # (n, m) global scalar dof numbers
     coeffs: np.ndarray  # (n, q, m) entries of the gap operator per point
@@ -213,6 +213,12 @@ class Pairs:
         and the mean of `values` (n, q) over them (0 where none is selected)."""
         W, share = self._shares(points)
         return W, np.einsum("fq,fq->f", share, values)
+
+    def normal_over(self, points):
+        """Per facet, the mean normal over the selected points: the direction of the force
+        its pressure exerts, the basis functions of a facet summing to one."""
+        _, share = self._shares(points)
+        return np.einsum("fq,fqd->fd", share, self.normal)
 
     def restricted(self, points):
         """Per facet, the measure W of the selected points and the mean gap operator
@@ -237,7 +243,7 @@ def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_
     x, w, sf, mf, bary = x[keep], w[keep], sf[keep], mf[keep], bary[keep]
     gdim = mesh.geometry.dim
     if len(x) == 0:  # no slave facet of this rank near the master; collectives are behind us
-        return Pairs(np.zeros((0, n_q)), np.zeros((0, gdim)), np.zeros((0, n_q)), np.zeros((0, gdim)), np.zeros(0),
+        return Pairs(np.zeros((0, n_q)), np.zeros((0, gdim)), np.zeros((0, n_q)), np.zeros((0, n_q, gdim)), np.zeros(0),
                      np.zeros((0, 0), dtype=PETSc.IntType), np.zeros((0, n_q, 0)))
     xm = np.einsum("pv,pvd->pd", bary, master.vertices[mf])
     normal = np.einsum("pv,pvd->pd", bary, master.vertex_normals()[mf])
@@ -264,7 +270,6 @@ def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_
     dm, cm = side(master, mf, xm, -1.0)
     n_f = len(x) // n_q if n_q else 0
     facet = sf[::n_q] if n_q else sf
-    area = w.reshape(n_f, n_q).sum(axis=1)
     # Row f holds its points' columns one after the other; merging them gives the facet's
     # dofs, and each point's coefficients go to the merged columns of its own dofs.
     point_dofs = np.hstack([ds, dm]).reshape(n_f, n_q, -1)
@@ -273,14 +278,13 @@ def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_
     f, q, _ = np.indices(point_dofs.shape)
     np.add.at(coeffs, (f, q, column.reshape(point_dofs.shape)), np.hstack([cs, cm]).reshape(point_dofs.shape))
     w_facet = w.reshape(n_f, n_q)
-    mean_normal = (w_facet[..., None] * normal.reshape(n_f, n_q, -1)).sum(axis=1) / area[:, None]
     _, measure = slave.normals()
     h = measure[facet] ** (1.0 / fdim)
     ys, ym = slave.young[facet], master.young[mf[::n_q]] if n_q else np.zeros(0)
     # Harmonic mean: a stiff body pressing on a soft one is limited by the soft one.
     penalty = penalty_factor * 2 * ys * ym / (ys + ym) / h
     centre = slave.vertices[facet].mean(axis=1)
-    return Pairs(w_facet, centre, gap0.reshape(n_f, n_q), mean_normal, penalty, dofs, coeffs)
+    return Pairs(w_facet, centre, gap0.reshape(n_f, n_q), normal.reshape(n_f, n_q, -1), penalty, dofs, coeffs)
 
 
 def _merge(dofs):

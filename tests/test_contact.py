@@ -5,7 +5,7 @@ import pytest
 from mpi4py import MPI
 
 from models.tags import Body, Surface
-from solvers import loading
+from solvers import loading, poses
 from solvers.contact import ActiveSetError, ContactParameters, ContactSolver
 from solvers.elasticity import CARTILAGE
 from solvers.linear import LinearSolverParameters
@@ -77,8 +77,17 @@ def test_equilibrium(comm, build, dim, kwargs):
     result = _solver(mesh, cells, facets).solve(INDENTATION_MM * _down(dim), label=build.__name__)
     imbalance = np.linalg.norm(result.reaction - result.contact_force) / np.linalg.norm(result.contact_force)
     print(f"\n{build.__name__} {dim}D: reaction - force {imbalance:.1e} of the force")
-    assert imbalance < 1e-4
     assert result.contact_force[-1] > 0
+    assert imbalance < 1e-4
+
+
+def test_hinge_pose_force_balances_reaction(comm):
+    """The same on a joint: curved master, partly touching facets, whose pressure acts
+    along the mean normal of their points in contact, not of the whole facet."""
+    row = poses.solve_pose(poses.joint_of("hinge", 45.0, 0.0, mesh_size_mm=0.125), comm)
+    print(f"\nhinge 45: force {row['force_mN']:.4f} mN, reaction {row['reaction_mN']:.4f} mN")
+    assert row["force_mN"] > 0
+    assert abs(row["force_mN"] / row["reaction_mN"] - 1) < 1e-4
 
 
 def test_bodies_apart(comm):

@@ -325,7 +325,7 @@ class ContactSolver:
         # reaction: points that would join at the settled iteration carry none, and facets
         # that would leave (within active_set_tolerance of the load) keep their slight tension.
         pressure = np.where(pressed, trial, 0.0)
-        result = self._result(pressure, active, penetration, iteration, krylov)
+        result = self._result(pressure, active, W, penetration, iteration, krylov)
         result.active, result.multiplier = active, multiplier
         result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,
                               postprocess_s=time.perf_counter() - t0)
@@ -379,13 +379,13 @@ class ContactSolver:
         self.ksp.getPC().setReusePreconditioner(False)
         return self._linear_solve(self._conditions(load_displacement_mm), active, multiplier)
 
-    def _result(self, pressure, active, penetration, iterations, krylov):
-        """`pressure` per facet is its force over its area, acting on its points in `active`."""
+    def _result(self, pressure, active, contact_measure, penetration, iterations, krylov):
+        """`pressure` per facet is its force over its area, acting on its points in `active`,
+        whose weight is `contact_measure`."""
         P, comm = self.pairs, self.comm
         sigma_h = self.stress.project()
         local = ((P.weights.sum(axis=1) * pressure)[:, None] * P.normal_over(active)).sum(axis=0)
         force = comm.allreduce(local + np.zeros(self.V.mesh.geometry.dim), op=MPI.SUM)
-        contact_measure = np.where(active, P.weights, 0.0).sum(axis=1)
         area = comm.allreduce(float(contact_measure[pressure > 0].sum()), op=MPI.SUM)
         peak = comm.allreduce(float(pressure.max(initial=0.0)), op=MPI.MAX)
         return ContactResult(self.u, sigma_h, force, self.reaction(), area, penetration, peak, pressure,

@@ -80,8 +80,9 @@ def _solve(comm, build, nu, indentation):
 def _cases():
     """Both geometries, two Poisson ratios, both indentations. At delta / R = 2 % and
     nu = 0.49 the force is 6.5-8 % below Hertz, measured at 2a, 3a and 4a alike and only
-    0.7 % closer with h halved: the finite, nearly incompressible bodies are no longer
-    half-spaces there (nu = 0.3: -3 %). Strict xfails, so that a fix shows."""
+    0.7 % closer with h halved; probably (not shown) because the finite, nearly
+    incompressible bodies are no longer half-spaces there (nu = 0.3: -3 %). Strict
+    xfails, so that a fix shows."""
     cases = []
     for build, R_star in ((hertz_geometries.sphere_on_sphere, RADIUS_MM / 2), (hertz_geometries.sphere_on_plane, RADIUS_MM)):
         for nu in (0.49, 0.3):

@@ -60,11 +60,13 @@ class _Builder:
         return mesh, cells, facets
 
 
-def _tag(dim, entity, body, far_coordinate, curved):
+def _tag(dim, entity, body, far_coordinate, near_coordinate, curved):
     """Physical groups of one body whose far end is the plane axial = far_coordinate.
 
-    `curved` is True when the articular surface is the curved part of the
-    boundary (hemisphere); otherwise it is the flat face at axial = 0 (+gap).
+    `curved` is True when the articular surface is the dome, the part of the
+    boundary that reaches axial = near_coordinate (the pole) without being flat
+    (a shaft behind the dome is lateral); otherwise the articular surface is the
+    flat face at axial = near_coordinate.
     """
     proximal = body == Body.PROXIMAL
     end = Surface.PROXIMAL_FIXED if proximal else Surface.DISTAL_LOADED
@@ -74,9 +76,11 @@ def _tag(dim, entity, body, far_coordinate, curved):
     groups = {end: [], articular: [], lateral: []}
     for _, b in gmsh.model.getBoundary([(dim, entity)], oriented=False):
         lo = np.array(gmsh.model.getBoundingBox(dim - 1, b)).reshape(2, 3)[:, dim - 1]
-        if np.allclose(lo, far_coordinate, atol=1e-6):
+        flat = np.allclose(lo, lo[0], atol=1e-6)
+        reaches_pole = np.isclose(lo, near_coordinate, atol=1e-4).any()
+        if flat and np.isclose(lo[0], far_coordinate, atol=1e-6):
             groups[end].append(b)
-        elif curved or np.allclose(lo, lo[0], atol=1e-6):
+        elif reaches_pole and flat != curved:
             groups[articular].append(b)
         else:
             groups[lateral].append(b)
@@ -84,8 +88,9 @@ def _tag(dim, entity, body, far_coordinate, curved):
         gmsh.model.addPhysicalGroup(dim - 1, entities, int(tag))
 
 
-def _half_ball(dim, radius, centre_axial, upper):
-    """Half disc (2D) or hemisphere (3D), flat face on axial = centre_axial."""
+def _half_ball(dim, radius, centre_axial, upper, shaft=0.0):
+    """Half disc (2D) or hemisphere (3D), flat face on axial = centre_axial, and behind
+    that face a shaft of the same radius and length `shaft` (a capsule end)."""
     occ = gmsh.model.occ
     c = [0.0, 0.0, 0.0]
     c[dim - 1] = centre_axial
@@ -99,7 +104,15 @@ def _half_ball(dim, radius, centre_axial, upper):
     else:
         cut = occ.addBox(*box_lo, *size)
     (piece,), _ = occ.intersect([(dim, ball)], [(dim, cut)])
-    return piece[1]
+    if shaft <= 0:
+        return piece[1]
+    start = centre_axial - shaft if upper else centre_axial
+    if dim == 2:
+        tube = occ.addRectangle(-radius, start, 0, 2 * radius, shaft)
+    else:
+        tube = occ.addCylinder(0, 0, start, 0, 0, shaft, radius)
+    (whole,), _ = occ.fuse([piece], [(dim, tube)])
+    return whole[1]
 
 
 def _block(dim, half_width, bottom, height):
@@ -109,30 +122,32 @@ def _block(dim, half_width, bottom, height):
     return occ.addBox(-half_width, -half_width, bottom, 2 * half_width, 2 * half_width, height)
 
 
-def sphere_on_sphere(comm=MPI.COMM_WORLD, dim=3, radius_mm=1.0, gap_mm=0.05,
+def sphere_on_sphere(comm=MPI.COMM_WORLD, dim=3, radius_mm=1.0, gap_mm=0.05, shaft_mm=0.0,
                      h_contact_mm=0.02, h_far_mm=0.25, zone_mm=0.15):
-    """Two equal hemispheres, domes facing, flat faces fixed and loaded."""
+    """Two equal hemispheres, domes facing, on shafts of length shaft_mm whose ends
+    are fixed and loaded."""
     with _Builder(comm, dim) as b:
         if comm.rank == 0:
-            lower = _half_ball(dim, radius_mm, -radius_mm, upper=True)
-            upper = _half_ball(dim, radius_mm, radius_mm + gap_mm, upper=False)
+            lower = _half_ball(dim, radius_mm, -radius_mm, upper=True, shaft=shaft_mm)
+            upper = _half_ball(dim, radius_mm, radius_mm + gap_mm, upper=False, shaft=shaft_mm)
             gmsh.model.occ.synchronize()
-            _tag(dim, lower, Body.PROXIMAL, -radius_mm, curved=True)
-            _tag(dim, upper, Body.DISTAL, radius_mm + gap_mm, curved=True)
+            _tag(dim, lower, Body.PROXIMAL, -radius_mm - shaft_mm, 0.0, curved=True)
+            _tag(dim, upper, Body.DISTAL, radius_mm + gap_mm + shaft_mm, gap_mm, curved=True)
         return b.finish(h_contact_mm, h_far_mm, zone_mm)
 
 
-def sphere_on_plane(comm=MPI.COMM_WORLD, dim=3, radius_mm=1.0, gap_mm=0.05,
+def sphere_on_plane(comm=MPI.COMM_WORLD, dim=3, radius_mm=1.0, gap_mm=0.05, shaft_mm=0.0,
                     half_width_mm=1.0, depth_mm=1.0,
                     h_contact_mm=0.02, h_far_mm=0.25, zone_mm=0.15):
-    """A hemisphere (distal, loaded on its flat face) above a flat block (fixed below)."""
+    """A hemisphere on a shaft of length shaft_mm (distal, loaded on its end) above a
+    flat block (fixed below)."""
     with _Builder(comm, dim) as b:
         if comm.rank == 0:
             lower = _block(dim, half_width_mm, -depth_mm, depth_mm)
-            upper = _half_ball(dim, radius_mm, radius_mm + gap_mm, upper=False)
+            upper = _half_ball(dim, radius_mm, radius_mm + gap_mm, upper=False, shaft=shaft_mm)
             gmsh.model.occ.synchronize()
-            _tag(dim, lower, Body.PROXIMAL, -depth_mm, curved=False)
-            _tag(dim, upper, Body.DISTAL, radius_mm + gap_mm, curved=True)
+            _tag(dim, lower, Body.PROXIMAL, -depth_mm, 0.0, curved=False)
+            _tag(dim, upper, Body.DISTAL, radius_mm + gap_mm + shaft_mm, gap_mm, curved=True)
         return b.finish(h_contact_mm, h_far_mm, zone_mm)
 
 
@@ -144,8 +159,8 @@ def flat_on_flat(comm=MPI.COMM_WORLD, dim=3, half_width_mm=0.5, height_mm=2.0, g
             lower = _block(dim, half_width_mm, -height_mm, height_mm)
             upper = _block(dim, half_width_mm, gap_mm, height_mm)
             gmsh.model.occ.synchronize()
-            _tag(dim, lower, Body.PROXIMAL, -height_mm, curved=False)
-            _tag(dim, upper, Body.DISTAL, gap_mm + height_mm, curved=False)
+            _tag(dim, lower, Body.PROXIMAL, -height_mm, 0.0, curved=False)
+            _tag(dim, upper, Body.DISTAL, gap_mm + height_mm, gap_mm, curved=False)
             for body, h in ((lower, h_proximal_mm), (upper, h_distal_mm)):
                 points = gmsh.model.getBoundary([(dim, body)], recursive=True)
                 gmsh.model.mesh.setSize(points, h)

@@ -8,12 +8,16 @@ compared with the Hertz prediction of that approach, sum_i u_i(0) - u_i(d),
 where u_i(z) is the axial displacement under the Hertz pressure from the
 Boussinesq solution. The contact radius and peak pressure come from a least
 squares fit of p^2 = p0^2 (1 - r^2/a^2) to the facet pressures: the facet
-pressures scatter by ~10 % about the profile, the fit does not.
+pressures scatter by ~10 % about the profile, the fit does not. The bodies are
+hemispherical-ended cylinders and a block 2 mm wide and deep, so that down to
+3a they are close to half-spaces (test_block_under_hertz_pressure).
 """
 
 import numpy as np
 import pytest
+import ufl
 from dolfinx import geometry
+from dolfinx.fem.petsc import LinearProblem
 from mpi4py import MPI
 from scipy.integrate import quad
 from scipy.optimize import brentq
@@ -21,7 +25,7 @@ from scipy.optimize import brentq
 from models.tags import Body, Surface
 from solvers import loading
 from solvers.contact import ContactSolver
-from solvers.elasticity import Material
+from solvers.elasticity import Elasticity, Material, dirichlet, displacement_space
 from tests import hertz_geometries
 
 RADIUS_MM = 1.0
@@ -29,6 +33,12 @@ RADIUS_MM = 1.0
 # scales with the Hertz radius a ~ sqrt(R delta), so both resolve a by as many facets.
 INDENTATIONS_MM = (0.005, 0.02)
 DOWN = np.array([0.0, 0.0, -1.0])
+# Hemispherical-ended cylinders and a block 2 mm deep and wide: with the hemisphere alone
+# (1 mm deep) and a 1 mm block, the bodies are less than 7 a deep at 2 % and their
+# approach exceeds a half-space's by 3-5 %, as the block alone under the exact Hertz
+# pressure shows (+3 %, +0.7 % for the 2 mm block).
+BODIES = {"sphere_on_sphere": {"shaft_mm": 1.0},
+          "sphere_on_plane": {"shaft_mm": 1.0, "half_width_mm": 2.0, "depth_mm": 2.0}}
 
 
 def _axial_hertz(force, depth, E, nu, E_star, R_star):
@@ -67,7 +77,7 @@ def _fit(r, p, a_guess):
 def _solve(comm, build, nu, indentation):
     scale = np.sqrt(indentation / INDENTATIONS_MM[0])
     mesh, cells, facets = build(comm=comm, dim=3, radius_mm=RADIUS_MM, h_contact_mm=0.01 * scale,
-                                zone_mm=0.075 * scale)
+                                zone_mm=0.075 * scale, **BODIES[build.__name__])
     loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
                                Surface.PROXIMAL_ARTICULAR, DOWN)
     material = Material(1.1, nu)
@@ -78,17 +88,23 @@ def _solve(comm, build, nu, indentation):
 
 
 def _cases():
-    """Both geometries, two Poisson ratios, both indentations. At delta / R = 2 % and
-    nu = 0.49 the force is 6.5-8 % below Hertz, measured at 2a, 3a and 4a alike and only
-    0.7 % closer with h halved; probably (not shown) because the finite, nearly
-    incompressible bodies are no longer half-spaces there (nu = 0.3: -3 %). Strict
-    xfails, so that a fix shows."""
+    """Both geometries, two Poisson ratios, both indentations.
+
+    Sphere on sphere at delta / R = 2 % and nu = 0.49 is 5.1 % below Hertz, a strict
+    xfail so that a fix shows. Two parts, measured: the domes themselves are no
+    half-spaces at a = 0.1 R (each under the exact Hertz pressure, without contact,
+    compresses to depth 3a by 1.7 % more than Boussinesq's, worth -2.5 % of force), and
+    the contact discretisation (one pressure per slave facet, a/h = 5) leaves the slave
+    pole 0.6-0.9 % of the local approach inside the master. Resolving a by 7 facets
+    instead of 5 gives -5.0 %, turning the spheres' mesh poles away from the contact
+    -5.2 %."""
     cases = []
     for build, R_star in ((hertz_geometries.sphere_on_sphere, RADIUS_MM / 2), (hertz_geometries.sphere_on_plane, RADIUS_MM)):
         for nu in (0.49, 0.3):
             for indentation in INDENTATIONS_MM:
-                marks = ([pytest.mark.xfail(strict=True, reason="force 6.5-8 % below Hertz at 2 %, nu = 0.49")]
-                         if nu == 0.49 and indentation > 0.01 else [])
+                marks = ([pytest.mark.xfail(strict=True, reason="force 5.1 % below Hertz at 2 %, nu = 0.49")]
+                         if build is hertz_geometries.sphere_on_sphere and nu == 0.49 and indentation > 0.01
+                         else [])
                 cases.append(pytest.param(build, R_star, nu, indentation, marks=marks,
                                           id=f"{build.__name__}-nu{nu}-{indentation / RADIUS_MM:.1%}"))
     return cases
@@ -122,3 +138,43 @@ def test_hertz(comm, build, R_star, nu, indentation):
     assert abs(errors["force"]) < 0.05
     assert abs(errors["radius"]) < 0.10
     assert abs(errors["peak"]) < 0.10
+
+
+@pytest.mark.slow
+def test_block_under_hertz_pressure(comm):
+    """The half-space side of the check, without contact: the block of the 2 % sphere-on-
+    plane case, under the exact Hertz pressure, compresses between its surface and depth
+    3a as the Boussinesq half-space does (measured +0.8 %; +3.3 % for a 1 mm block, which
+    is why the bodies are 2 mm deep)."""
+    nu, indentation = 0.49, INDENTATIONS_MM[1]
+    scale = np.sqrt(indentation / INDENTATIONS_MM[0])
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(
+        comm=comm, dim=3, radius_mm=RADIUS_MM, h_contact_mm=0.01 * scale, zone_mm=0.075 * scale,
+        **BODIES["sphere_on_plane"])
+    E = 1.1
+    E_star = 1 / (2 * (1 - nu**2) / E)
+    a = np.sqrt(RADIUS_MM * indentation)
+    force = 4 * E_star * a**3 / (3 * RADIUS_MM)
+    p0 = 3 * force / (2 * np.pi * a**2)
+
+    material = Material(E, nu)
+    V = displacement_space(mesh)
+    elasticity = Elasticity(V, cells, {Body.PROXIMAL: material, Body.DISTAL: material})
+    x = ufl.SpatialCoordinate(mesh)
+    p = p0 * ufl.sqrt(ufl.max_value(0, 1 - (x[0] ** 2 + x[1] ** 2) / a**2))
+    ds = ufl.Measure("ds", mesh, subdomain_data=facets, metadata={"quadrature_degree": 8})
+    v = ufl.TestFunction(V)
+    load = -p * v[2] * ds(int(Surface.PROXIMAL_ARTICULAR))
+    # The distal body is unloaded; clamping its end only keeps the system regular.
+    bcs = [dirichlet(V, facets, tag, np.zeros(3)) for tag in (Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)]
+    problem = LinearProblem(ufl.inner(elasticity.sigma(ufl.TrialFunction(V)), elasticity.epsilon(v)) * ufl.dx,
+                            load, bcs=bcs,
+                            petsc_options={"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": 1e-10})
+    u = problem.solve()
+
+    depth = 3 * a
+    w = _probe(mesh, u, np.array([[0, 0, -1e-6], [0, 0, -depth]]))[:, 2]
+    boussinesq = _axial_hertz(force, 0.0, E, nu, E_star, RADIUS_MM) - _axial_hertz(force, depth, E, nu, E_star, RADIUS_MM)
+    error = (w[1] - w[0]) / boussinesq - 1
+    print(f"\nblock under Hertz pressure: w(0) - w(3a) {error:+.2%} off Boussinesq")
+    assert abs(error) < 0.015

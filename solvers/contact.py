@@ -108,6 +108,19 @@ class ContactResult:
     touch_offset_mm: float = 0.0  # rigid approach the paired points still needed (solve_past_touch)
 
 
+def _add_outer(A, dofs, N, scale, chunk=256):
+    """A[dofs[f], dofs[f]] += scale[f] N[f] N[f]^T for every f (dofs, N (n, m), global dofs):
+    per chunk of facets one call, the rows of its blocks as one CSR matrix whose row
+    numbers repeat."""
+    n, m = dofs.shape
+    for lo in range(0, n, chunk):
+        d, v = dofs[lo:lo + chunk].astype(PETSc.IntType), N[lo:lo + chunk]
+        blocks = scale[lo:lo + chunk, None, None] * v[:, :, None] * v[:, None, :]
+        rows = np.arange(0, blocks.size + 1, m, dtype=PETSc.IntType)
+        A.setValuesIJV(rows, np.repeat(d, m, axis=0).ravel(), blocks.ravel(),
+                       addv=PETSc.InsertMode.ADD, rowmap=d.ravel())
+
+
 class ContactSolver:
     """Elastic bodies in one mesh, clamped on one surface, displaced on another,
     in frictionless contact across the given (slave tag, master tag) pairs. A master
@@ -159,8 +172,8 @@ class ContactSolver:
         pattern.setSizes(A.getSizes())
         pattern.setType(PETSc.Mat.Type.PREALLOCATOR)
         pattern.setUp()
-        for dofs in self.pairs.dofs:
-            pattern.setValues(dofs, dofs, np.zeros((len(dofs), len(dofs))), addv=PETSc.InsertMode.ADD)
+        dofs = self.pairs.dofs
+        _add_outer(pattern, dofs, np.zeros(dofs.shape), np.zeros(len(dofs)))
         pattern.assemble()
         coupling = PETSc.Mat().create(self.comm)
         coupling.setSizes(A.getSizes())
@@ -225,8 +238,7 @@ class ContactSolver:
         self.K0.copy(self.K, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
         scale = area * P.penalty
         pressed = np.flatnonzero(W > 0)
-        for f in pressed:
-            self.K.setValues(P.dofs[f], P.dofs[f], scale[f] * np.outer(N[f], N[f]), addv=PETSc.InsertMode.ADD)
+        _add_outer(self.K, P.dofs[pressed], N[pressed], scale[pressed])
         self.K.assemble()
         self.b.set(0.0)
         load = (area * (multiplier - P.penalty * G0))[pressed, None] * N[pressed]

@@ -29,9 +29,14 @@ from solvers.elasticity import Elasticity, Material, dirichlet, displacement_spa
 from tests import hertz_geometries
 
 RADIUS_MM = 1.0
-# delta / R = 0.5 % and 2 %, the ends of the range the solver is verified for. The mesh
-# scales with the Hertz radius a ~ sqrt(R delta), so both resolve a by as many facets.
+# delta / R = 0.5 % and 2 %, the ends of the range the solver is verified for.
 INDENTATIONS_MM = (0.005, 0.02)
+# The mesh scales with sqrt(R delta), the Hertz radius of sphere on plane, which it
+# resolves by 7 facets (sphere on sphere, a smaller by sqrt(2), by 5). The force converges
+# slowly with them. Sphere on sphere at 2 % and nu = 0.49 needs more: -5.13 % with 5
+# facets, -4.98 % with 7, -4.68 % with 10 in a fine zone of 1.5 a (-3.71 % with the zone a).
+FACETS_PER_RADIUS = 7
+REFINED = {"sphere_on_sphere": {"facets_per_radius": 10, "zone_radii": 1.5}}
 DOWN = np.array([0.0, 0.0, -1.0])
 # Hemispherical-ended cylinders and a block 2 mm deep and wide: with the hemisphere alone
 # (1 mm deep) and a 1 mm block, the bodies are less than 7 a deep at 2 % and their
@@ -74,10 +79,17 @@ def _fit(r, p, a_guess):
     return np.sqrt(c0), np.sqrt(-c0 / c1)
 
 
-def _solve(comm, build, nu, indentation):
-    scale = np.sqrt(indentation / INDENTATIONS_MM[0])
-    mesh, cells, facets = build(comm=comm, dim=3, radius_mm=RADIUS_MM, h_contact_mm=0.01 * scale,
-                                zone_mm=0.075 * scale, **BODIES[build.__name__])
+def _mesh(comm, build, indentation, facets_per_radius=FACETS_PER_RADIUS, zone_radii=1.06, R_star=RADIUS_MM):
+    """The bodies, meshed at a / facets_per_radius within zone_radii a of the contact
+    point, a = sqrt(R_star delta)."""
+    a = np.sqrt(R_star * indentation)
+    return build(comm=comm, dim=3, radius_mm=RADIUS_MM, h_contact_mm=a / facets_per_radius,
+                 zone_mm=zone_radii * a, **BODIES[build.__name__])
+
+
+def _solve(comm, build, R_star, nu, indentation, refined):
+    mesh, cells, facets = (_mesh(comm, build, indentation, R_star=R_star, **REFINED[build.__name__]) if refined
+                           else _mesh(comm, build, indentation))
     loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
                                Surface.PROXIMAL_ARTICULAR, DOWN)
     material = Material(1.1, nu)
@@ -88,32 +100,28 @@ def _solve(comm, build, nu, indentation):
 
 
 def _cases():
-    """Both geometries, two Poisson ratios, both indentations.
+    """Both geometries, two Poisson ratios, both indentations; sphere on sphere at 2 % and
+    nu = 0.49 on the refined mesh (see REFINED).
 
-    Sphere on sphere at delta / R = 2 % and nu = 0.49 is 5.1 % below Hertz, a strict
-    xfail so that a fix shows. Two parts, measured: the domes themselves are no
-    half-spaces at a = 0.1 R (each under the exact Hertz pressure, without contact,
-    compresses to depth 3a by 1.7 % more than Boussinesq's, worth -2.5 % of force), and
-    the contact discretisation (one pressure per slave facet, a/h = 5) leaves the slave
-    pole 0.6-0.9 % of the local approach inside the master. Resolving a by 7 facets
-    instead of 5 gives -5.0 %, turning the spheres' mesh poles away from the contact
-    -5.2 %."""
+    Its deficit has two parts, measured: the domes are no half-spaces at a = 0.1 R (each,
+    under the exact Hertz pressure and without contact, compresses to depth 3a by 1.7 %
+    more than Boussinesq's, worth -2.5 % of force); the rest is discretisation, shrinking
+    with h."""
     cases = []
     for build, R_star in ((hertz_geometries.sphere_on_sphere, RADIUS_MM / 2), (hertz_geometries.sphere_on_plane, RADIUS_MM)):
         for nu in (0.49, 0.3):
             for indentation in INDENTATIONS_MM:
-                marks = ([pytest.mark.xfail(strict=True, reason="force 5.1 % below Hertz at 2 %, nu = 0.49")]
-                         if build is hertz_geometries.sphere_on_sphere and nu == 0.49 and indentation > 0.01
-                         else [])
-                cases.append(pytest.param(build, R_star, nu, indentation, marks=marks,
-                                          id=f"{build.__name__}-nu{nu}-{indentation / RADIUS_MM:.1%}"))
+                refined = build.__name__ in REFINED and nu == 0.49 and indentation > 0.01
+                cases.append(pytest.param(build, R_star, nu, indentation, refined,
+                                          id=f"{build.__name__}-nu{nu}-{indentation / RADIUS_MM:.1%}"
+                                          + ("-refined" if refined else "")))
     return cases
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("build,R_star,nu,indentation", _cases())
-def test_hertz(comm, build, R_star, nu, indentation):
-    mesh, solver, result = _solve(comm, build, nu, indentation)
+@pytest.mark.parametrize("build,R_star,nu,indentation,refined", _cases())
+def test_hertz(comm, build, R_star, nu, indentation, refined):
+    mesh, solver, result = _solve(comm, build, R_star, nu, indentation, refined)
     E = 1.1
     E_star = 1 / (2 * (1 - nu**2) / E)
     force = result.contact_force[2]
@@ -147,10 +155,7 @@ def test_block_under_hertz_pressure(comm):
     3a as the Boussinesq half-space does (measured +0.8 %; +3.3 % for a 1 mm block, which
     is why the bodies are 2 mm deep)."""
     nu, indentation = 0.49, INDENTATIONS_MM[1]
-    scale = np.sqrt(indentation / INDENTATIONS_MM[0])
-    mesh, cells, facets = hertz_geometries.sphere_on_plane(
-        comm=comm, dim=3, radius_mm=RADIUS_MM, h_contact_mm=0.01 * scale, zone_mm=0.075 * scale,
-        **BODIES["sphere_on_plane"])
+    mesh, cells, facets = _mesh(comm, hertz_geometries.sphere_on_plane, indentation)
     E = 1.1
     E_star = 1 / (2 * (1 - nu**2) / E)
     a = np.sqrt(RADIUS_MM * indentation)

@@ -8,7 +8,8 @@ accuracy: there a uniform mesh fine enough to come within 1 % of the finest
 graded level fits in memory; in 3D it does not.
 
 Per mesh level, in one process:
-  - contact: the project's solve (mesh graded towards the contact, CG + tuned GAMG);
+  - contact: the project's solve (mesh graded towards the contact; CG with two-level
+    p-multigrid in 2D, with tuned GAMG in 3D: linear method "auto");
   - elastic: one linear solve of the same system with the final active set frozen,
     from zero with a fresh preconditioner, i.e. a plain elastic solve of that mesh;
   - naive: the contact solve on a uniform mesh with P2, CG and default GAMG
@@ -95,7 +96,7 @@ def main(argv=None):
     parser.add_argument("--dim", type=int, choices=(2, 3), default=3)
     dim = parser.parse_args(argv).dim
     comm = MPI.COMM_WORLD
-    project = LinearSolverParameters(method="gamg", options_prefix="project_")
+    project = LinearSolverParameters(method="auto", options_prefix="project_")
     naive = LinearSolverParameters(method="naive_gamg", options_prefix="naive_")
     levels = []
     for h in LEVELS[dim]["graded"]:

@@ -151,7 +151,7 @@ class ContactSolver:
         self.K.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
         self.nullspace, self._modes = rigid_body_modes(self.V)
         self.K.setNearNullSpace(self.nullspace)
-        self.ksp = linear.create_ksp(self.comm, self.K, linear_parameters)
+        self.ksp = linear.create_ksp(self.comm, self.K, linear_parameters, self.V)
         self.b = self.K.createVecLeft()
         self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)
         self._loaded_body_dofs = self._dofs_of_body_with(cell_tags, loaded_tag)

@@ -8,11 +8,32 @@ time), so give solvers with different methods different prefixes.
 
 from dataclasses import dataclass, field
 
+from dolfinx import fem
+from dolfinx.fem import petsc
 from petsc4py import PETSc
 
-METHODS = ("gamg", "mumps", "naive_gamg")
+METHODS = ("auto", "pmg", "gamg", "mumps", "naive_gamg")
 
 _DEFAULTS = {
+    # Two-level p-multigrid: the quadratic displacement smoothed by Chebyshev/Jacobi, the
+    # linear one (the Galerkin product P^T A P, so that it holds the contact coupling)
+    # factorised. In 2D at nu = 0.49, smoothed aggregation on P2 needs 1.6x the iterations
+    # on a 4x finer mesh; with the exact linear level the count is flat and the solve 4x
+    # faster. In 3D the factorisation costs more than it saves (5.6 s of a 9.6 s elastic
+    # solve at 104 k dofs), so "auto" takes GAMG there. Where the linear level is too
+    # large to factorise, -<prefix>mg_coarse_pc_type gamg works, though without the
+    # rotations in its near-nullspace (the Galerkin coarse matrix exists only at set-up).
+    "pmg": {
+        "ksp_type": "cg",
+        "pc_type": "mg",
+        "pc_mg_galerkin": "both",
+        "mg_levels_ksp_type": "chebyshev",
+        "mg_levels_pc_type": "jacobi",
+        "mg_levels_ksp_max_it": 3,
+        "mg_coarse_ksp_type": "preonly",
+        "mg_coarse_pc_type": "cholesky",
+        "mg_coarse_pc_factor_mat_solver_type": "mumps",
+    },
     # CG + smoothed-aggregation AMG with the rigid-body near-nullspace; Chebyshev/Jacobi
     # smoothing keeps the cost per iteration flat as the mesh grows.
     "gamg": {
@@ -34,7 +55,7 @@ _DEFAULTS = {
 
 @dataclass(frozen=True)
 class LinearSolverParameters:
-    method: str = "gamg"
+    method: str = "auto"  # "pmg" for 2D spaces of degree >= 2, "gamg" otherwise
     rtol: float = 1e-9
     max_iterations: int = 2000
     options_prefix: str = "contact_"
@@ -49,11 +70,15 @@ class LinearSolverParameters:
             raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
 
 
-def create_ksp(comm, A, parameters=LinearSolverParameters()):
-    """A KSP on operator A (which carries the near-nullspace), configured from the options database."""
+def create_ksp(comm, A, parameters=LinearSolverParameters(), space=None):
+    """A KSP on operator A (which carries the near-nullspace), configured from the options database.
+
+    `space` is A's vector Lagrange function space: "pmg" interpolates from its linear
+    counterpart, "auto" chooses by its dimension and degree."""
+    method = _resolve(parameters.method, space)
     options = PETSc.Options()
     prefix = parameters.options_prefix
-    defaults = dict(_DEFAULTS[parameters.method])
+    defaults = dict(_DEFAULTS[method])
     defaults.update(ksp_rtol=parameters.rtol, ksp_max_it=parameters.max_iterations)
     defaults.update(parameters.extra_options)
     for key, value in defaults.items():
@@ -62,10 +87,38 @@ def create_ksp(comm, A, parameters=LinearSolverParameters()):
     ksp = PETSc.KSP().create(comm)
     ksp.setOptionsPrefix(prefix)
     ksp.setOperators(A)
+    if method == "pmg":
+        _two_levels(ksp.getPC(), space)
     ksp.setFromOptions()
-    # Active-set iterations start from the previous solution.
-    ksp.setInitialGuessNonzero(True)
+    # Active-set iterations start from the previous solution (a direct solve has no use for it).
+    ksp.setInitialGuessNonzero(ksp.getType() != PETSc.KSP.Type.PREONLY)
     return ksp
+
+
+def _degree(V):
+    return V.ufl_element().embedded_superdegree if V is not None else None
+
+
+def _resolve(method, V):
+    if method != "auto":
+        return method
+    return "pmg" if V is not None and V.mesh.geometry.dim == 2 and _degree(V) >= 2 else "gamg"
+
+
+def _two_levels(pc, V):
+    """Make pc a two-level multigrid from V's degree down to 1."""
+    degree = _degree(V)
+    if degree is None or degree < 2:
+        raise ValueError(f"method 'pmg' needs a space of degree >= 2 (got {degree}); "
+                         f"for linear elements use method 'gamg'")
+    mesh = V.mesh
+    V1 = fem.functionspace(mesh, ("Lagrange", 1, (mesh.geometry.dim,)))
+    P = petsc.interpolation_matrix(V1, V)
+    P.assemble()
+    pc.setType("mg")
+    pc.setMGLevels(2)
+    pc.setMGInterpolation(1, P)
+    P.destroy()  # the PC holds its own reference
 
 
 def solve(ksp, b, x):

@@ -1,9 +1,10 @@
-"""Plain elasticity against closed forms: uniaxial compression of a block."""
+"""Plain elasticity against closed forms (uniaxial compression of a block), and the
+linear solvers against a direct solve."""
 
 import numpy as np
 import pytest
 import ufl
-from dolfinx import fem, mesh
+from dolfinx import fem, la, mesh
 from dolfinx.fem import petsc
 from petsc4py import PETSc
 
@@ -47,7 +48,7 @@ def _uniaxial(comm, dim, material):
     b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
     petsc.set_bc(b, bcs)
     u = fem.Function(V)
-    ksp = linear.create_ksp(comm, A, linear.LinearSolverParameters(rtol=1e-12, options_prefix="uniaxial_"))
+    ksp = linear.create_ksp(comm, A, linear.LinearSolverParameters(rtol=1e-12, options_prefix="uniaxial_"), V)
     linear.solve(ksp, b, u.x.petsc_vec)
     u.x.scatter_forward()
     return HydrostaticStress(law, u).project()
@@ -71,3 +72,60 @@ def test_uniaxial_compression_hydrostatic_stress(comm, dim, nu):
 def test_material_validation_names_the_key(key, kwargs):
     with pytest.raises(ValueError, match=key):
         Material(**{"E_MPa": 1.0, "nu": 0.3, **kwargs})
+
+
+def _sheared_block(comm, dim, degree=2):
+    """A block clamped below and sheared on top at nu = 0.49: a displacement far from
+    linear, so that the coarse level of a multigrid does not contain the solution.
+    Returns the system (A, b) and its space."""
+    domain = _block(comm, dim)
+    n_cells = domain.topology.index_map(dim).size_local
+    tags = mesh.meshtags(domain, dim, np.arange(n_cells, dtype=np.int32), np.ones(n_cells, dtype=np.int32))
+    V = displacement_space(domain, degree)
+    law = Elasticity(V, tags, {1: Material(1.1, 0.49)})
+    shear = np.zeros(dim)
+    shear[0] = 0.01
+    bcs = []
+    for where, value in ((0.0, np.zeros(dim)), (2.0, shear)):
+        facets = mesh.locate_entities_boundary(domain, dim - 1, lambda x, w=where: np.isclose(x[dim - 1], w))
+        bcs.append(fem.dirichletbc(value, fem.locate_dofs_topological(V, dim - 1, facets), V))
+    A = petsc.assemble_matrix(law.a, bcs=bcs)
+    A.assemble()
+    A.setNearNullSpace(rigid_body_modes(V)[0])
+    b = la.create_petsc_vector(V.dofmap.index_map, V.dofmap.index_map_bs)  # ghosted, for the lifting
+    b.set(0.0)
+    petsc.apply_lifting(b, [law.a], [bcs])
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    petsc.set_bc(b, bcs)
+    return A, b, V
+
+
+def _solve(comm, system, method):
+    A, b, V = system
+    parameters = linear.LinearSolverParameters(method=method, rtol=1e-12, options_prefix=f"shear{V.mesh.geometry.dim}_{method}_")
+    ksp = linear.create_ksp(comm, A, parameters, V)
+    x = A.createVecRight()
+    its = linear.solve(ksp, b, x)
+    ksp.destroy()
+    return x, its
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("method", ["pmg", "gamg", "auto"])
+def test_iterative_methods_match_direct_solve(comm, dim, method):
+    system = _sheared_block(comm, dim)
+    direct, _ = _solve(comm, system, "mumps")
+    u, its = _solve(comm, system, method)
+    assert its > 1  # a real iterative solve, not a coarse level holding the whole solution
+    u.axpy(-1.0, direct)
+    assert u.norm() <= 1e-8 * direct.norm()
+
+
+def test_pmg_needs_quadratic_space(comm):
+    with pytest.raises(ValueError, match="degree >= 2"):
+        _solve(comm, _sheared_block(comm, 2, degree=1), "pmg")
+
+
+def test_unknown_method_names_the_choices():
+    with pytest.raises(ValueError, match="method must be one of"):
+        linear.LinearSolverParameters(method="ilu")

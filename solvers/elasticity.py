@@ -39,7 +39,8 @@ class Elasticity:
         self.mu = cellwise(mesh, cell_tags, materials, lambda m: m.mu_MPa)
         self.young = cellwise(mesh, cell_tags, materials, lambda m: m.E_MPa)
         u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-        self.a = fem.form(ufl.inner(self.sigma(u), self.epsilon(v)) * ufl.dx)
+        self.bilinear = ufl.inner(self.sigma(u), self.epsilon(v)) * ufl.dx  # UFL, for dolfinx's own solvers
+        self.a = fem.form(self.bilinear)
 
     @staticmethod
     def epsilon(u):

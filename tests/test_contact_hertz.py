@@ -172,8 +172,7 @@ def test_block_under_hertz_pressure(comm):
     load = -p * v[2] * ds(int(Surface.PROXIMAL_ARTICULAR))
     # The distal body is unloaded; clamping its end only keeps the system regular.
     bcs = [dirichlet(V, facets, tag, np.zeros(3)) for tag in (Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)]
-    problem = LinearProblem(ufl.inner(elasticity.sigma(ufl.TrialFunction(V)), elasticity.epsilon(v)) * ufl.dx,
-                            load, bcs=bcs,
+    problem = LinearProblem(elasticity.bilinear, load, bcs=bcs,
                             petsc_options={"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": 1e-10})
     u = problem.solve()
 

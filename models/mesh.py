@@ -34,23 +34,25 @@ def entity_nodes(mesh: dolfinx.mesh.Mesh, dim: int, entities: np.ndarray) -> np.
     return dolfinx.mesh.entities_to_geometry(mesh, dim, np.asarray(entities, dtype=np.int32), False)
 
 
-def _slab_partitioner(joint: Joint):
+def _slab_partitioner(dim: int):
     """Split every body into equal slabs along x, one per rank.
 
     The default graph partitioner keeps each disconnected body whole, so one
     rank would hold both rudiments (and all of the contact work) and the
-    other the capsule. Slabs across x give each rank an equal share of each
-    body and of the contact zone at the joint centre. Called on the Gmsh rank
-    after meshing; bodies share no nodes, so a cell's first node names its body.
+    other the capsule; it is also not deterministic (PT-Scotch gave other
+    partitions of the same mesh from run to run). Slabs across x give each
+    rank an equal share of each body and of the contact zone at the joint
+    centre, the same every run. Called on the Gmsh rank after meshing; bodies
+    share no nodes, so a cell's first node names its body.
     """
     x = dolfinx.io.gmshio.extract_geometry(gmsh.model)
     node_body = np.zeros(len(x), dtype=np.int32)
-    for dim, tag in gmsh.model.getPhysicalGroups(joint.dim):
+    for _, tag in gmsh.model.getPhysicalGroups(dim):
         nodes, _ = gmsh.model.mesh.getNodesForPhysicalGroup(dim, tag)
         node_body[nodes.astype(np.int64) - 1] = tag
 
     def partition(comm, nparts, cell_types, cells):
-        vertices = np.asarray(cells[0]).reshape(-1, joint.dim + 1)
+        vertices = np.asarray(cells[0]).reshape(-1, dim + 1)
         destination = np.zeros(len(vertices), dtype=np.int32)
         centre_x = x[vertices, 0].mean(axis=1)
         body = node_body[vertices[:, 0]]
@@ -67,12 +69,19 @@ def _nothing_to_partition(comm, nparts, cell_types, cells):
     return dolfinx.graph.adjacencylist(np.zeros(0, dtype=np.int32))
 
 
+def from_gmsh(comm: MPI.Comm, rank: int, dim: int):
+    """The meshed Gmsh model on `rank` (bodies as physical groups of `dim`) as a
+    dolfinx mesh over `comm`, every body split across the ranks: (mesh, cell tags,
+    facet tags)."""
+    partitioner = _slab_partitioner(dim) if comm.rank == rank else _nothing_to_partition
+    return dolfinx.io.gmshio.model_to_mesh(
+        gmsh.model, comm, rank, gdim=dim, partitioner=partitioner if comm.size > 1 else None)[:3]
+
+
 def distribute(joint: Joint, comm: MPI.Comm, rank: int = 0) -> JointMesh:
     """The meshed Gmsh model on `rank` (physical groups as in models.tags)
     as a dolfinx mesh over `comm`, every body split across the ranks."""
-    partitioner = _slab_partitioner(joint) if comm.rank == rank else _nothing_to_partition
-    mesh, cell_tags, facet_tags = dolfinx.io.gmshio.model_to_mesh(
-        gmsh.model, comm, rank, gdim=joint.dim, partitioner=partitioner if comm.size > 1 else None)[:3]
+    mesh, cell_tags, facet_tags = from_gmsh(comm, rank, joint.dim)
     cell_tags.name, facet_tags.name = "bodies", "surfaces"
     return JointMesh(mesh, cell_tags, facet_tags, joint)
 

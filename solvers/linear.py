@@ -31,8 +31,12 @@ _DEFAULTS = {
         "mg_levels_pc_type": "jacobi",
         "mg_levels_ksp_max_it": 3,
         "mg_coarse_ksp_type": "preonly",
-        "mg_coarse_pc_type": "cholesky",
-        "mg_coarse_pc_factor_mat_solver_type": "mumps",
+        # Every rank factorises the whole linear level: MUMPS's parallel factorisation
+        # is not reproducible (2D benchmark on 2 ranks, run to run: 30 or 33 Krylov
+        # iterations, force 4e-8 apart), the replicated one is, for 17 % more time.
+        "mg_coarse_pc_type": "redundant",
+        "mg_coarse_redundant_pc_type": "cholesky",
+        "mg_coarse_redundant_pc_factor_mat_solver_type": "mumps",
     },
     # CG + smoothed-aggregation AMG with the rigid-body near-nullspace; Chebyshev/Jacobi
     # smoothing keeps the cost per iteration flat as the mesh grows.

@@ -9,9 +9,9 @@ without paying for it everywhere.
 
 import gmsh
 import numpy as np
-from dolfinx.io import gmshio
 from mpi4py import MPI
 
+from models.mesh import from_gmsh
 from models.tags import Body, Surface
 
 
@@ -56,8 +56,7 @@ class _Builder:
     def finish(self, h_contact, h_far, zone_mm):
         if self.comm.rank == 0:
             _mesh(self.dim, h_contact, h_far, zone_mm)
-        mesh, cells, facets = gmshio.model_to_mesh(gmsh.model, self.comm, 0, gdim=self.dim)
-        return mesh, cells, facets
+        return from_gmsh(self.comm, 0, self.dim)
 
 
 def _tag(dim, entity, body, far_coordinate, near_coordinate, curved):
@@ -165,4 +164,4 @@ def flat_on_flat(comm=MPI.COMM_WORLD, dim=3, half_width_mm=0.5, height_mm=2.0, g
                 points = gmsh.model.getBoundary([(dim, body)], recursive=True)
                 gmsh.model.mesh.setSize(points, h)
             gmsh.model.mesh.generate(dim)
-        return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=dim)
+        return from_gmsh(comm, 0, dim)

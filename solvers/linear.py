@@ -2,8 +2,9 @@
 
 Defaults are written into the options database under the solver's prefix
 only where the user has not set the key, so `-<prefix>ksp_type preonly
--<prefix>pc_type lu` and the like on the command line always win. They stay in the database (multigrid levels read theirs at set-up
-time), so give solvers with different methods different prefixes.
+-<prefix>pc_type lu` and the like on the command line always win. They stay in
+the database (multigrid levels read theirs at set-up time) until the next
+solver under the same prefix replaces them.
 """
 
 from dataclasses import dataclass, field
@@ -57,6 +58,10 @@ _DEFAULTS = {
 }
 
 
+# Per options prefix, the keys that create_ksp wrote as defaults (not the user's).
+_WRITTEN: dict[str, set] = {}
+
+
 @dataclass(frozen=True)
 class LinearSolverParameters:
     method: str = "auto"  # "pmg" for 2D spaces of degree >= 2, "gamg" otherwise
@@ -85,9 +90,16 @@ def create_ksp(comm, A, parameters=LinearSolverParameters(), space=None):
     defaults = dict(_DEFAULTS[method])
     defaults.update(ksp_rtol=parameters.rtol, ksp_max_it=parameters.max_iterations)
     defaults.update(parameters.extra_options)
+    # A solver of another method under the same prefix (say, "auto" in 2D, then in 3D)
+    # must not inherit this one's defaults: drop those written before, keep the user's.
+    written = _WRITTEN.setdefault(prefix, set())
+    for key in written:
+        options.delValue(prefix + key)
+    written.clear()
     for key, value in defaults.items():
         if not options.hasName(prefix + key):
             options[prefix + key] = value
+            written.add(key)
     ksp = PETSc.KSP().create(comm)
     ksp.setOptionsPrefix(prefix)
     ksp.setOperators(A)

@@ -129,3 +129,13 @@ def test_pmg_needs_quadratic_space(comm):
 def test_unknown_method_names_the_choices():
     with pytest.raises(ValueError, match="method must be one of"):
         linear.LinearSolverParameters(method="ilu")
+
+
+def test_a_solver_does_not_inherit_the_defaults_of_another_method(comm):
+    """"auto" under one prefix is the p-multigrid in 2D and GAMG in 3D; a 3D solver made
+    after a 2D one once ran the p-multigrid's options as a one-level multigrid."""
+    A2, _, V2 = _sheared_block(comm, 2)
+    A3, _, V3 = _sheared_block(comm, 3)
+    parameters = linear.LinearSolverParameters(options_prefix="shared_")
+    types = [linear.create_ksp(comm, A, parameters, V).getPC().getType() for A, V in ((A2, V2), (A3, V3), (A2, V2))]
+    assert types == ["mg", "gamg", "mg"]

@@ -58,8 +58,8 @@ _DEFAULTS = {
 }
 
 
-# Per options prefix, the keys that create_ksp wrote as defaults (not the user's).
-_WRITTEN: dict[str, set] = {}
+# Per options prefix, the defaults create_ksp wrote (key: value as stored), not the user's.
+_WRITTEN: dict[str, dict] = {}
 
 
 @dataclass(frozen=True)
@@ -91,15 +91,17 @@ def create_ksp(comm, A, parameters=LinearSolverParameters(), space=None):
     defaults.update(ksp_rtol=parameters.rtol, ksp_max_it=parameters.max_iterations)
     defaults.update(parameters.extra_options)
     # A solver of another method under the same prefix (say, "auto" in 2D, then in 3D)
-    # must not inherit this one's defaults: drop those written before, keep the user's.
-    written = _WRITTEN.setdefault(prefix, set())
-    for key in written:
-        options.delValue(prefix + key)
+    # must not inherit this one's defaults: drop those written before, unless the user
+    # has since set the key to a value of their own.
+    written = _WRITTEN.setdefault(prefix, {})
+    for key, value in written.items():
+        if options.getString(prefix + key, None) == value:
+            options.delValue(prefix + key)
     written.clear()
     for key, value in defaults.items():
         if not options.hasName(prefix + key):
             options[prefix + key] = value
-            written.add(key)
+            written[key] = options.getString(prefix + key)
     ksp = PETSc.KSP().create(comm)
     ksp.setOptionsPrefix(prefix)
     ksp.setOperators(A)

@@ -3,7 +3,6 @@ linear solvers against a direct solve."""
 
 import numpy as np
 import pytest
-import ufl
 from dolfinx import fem, la, mesh
 from dolfinx.fem import petsc
 from petsc4py import PETSc
@@ -21,36 +20,47 @@ def _block(comm, dim):
     return mesh.create_box(comm, [[0, 0, 0], [1, 1, 2]], [3, 3, 6], mesh.CellType.tetrahedron)
 
 
-def _uniaxial(comm, dim, material):
-    """Compress along the last axis by STRAIN with frictionless (sliding) ends and symmetry planes."""
+def _block_system(comm, dim, material, conditions, degree=2):
+    """Elasticity on _block with the Dirichlet conditions(V, face) gives, face(axis, where)
+    being the boundary facets at x[axis] = where: the system (A, b), its space and the law."""
     domain = _block(comm, dim)
-    tags = mesh.meshtags(domain, dim, np.arange(domain.topology.index_map(dim).size_local, dtype=np.int32),
-                         np.ones(domain.topology.index_map(dim).size_local, dtype=np.int32))
-    V = displacement_space(domain)
+    n_cells = domain.topology.index_map(dim).size_local
+    tags = mesh.meshtags(domain, dim, np.arange(n_cells, dtype=np.int32), np.ones(n_cells, dtype=np.int32))
+    V = displacement_space(domain, degree)
     law = Elasticity(V, tags, {1: material})
-    height = 2.0
-    bcs = []
-    for axis in range(dim):
-        for where, value in ((0.0, 0.0), (height, STRAIN * height)):
-            if axis < dim - 1 and where > 0:
-                continue  # lateral faces free
-            facets = mesh.locate_entities_boundary(domain, dim - 1, lambda x, a=axis, w=where: np.isclose(x[a], w))
-            Vi = V.sub(axis)
-            dofs = fem.locate_dofs_topological(Vi, dim - 1, facets)
-            bcs.append(fem.dirichletbc(value if axis == dim - 1 else 0.0, dofs, Vi))
+
+    def face(axis, where):
+        return mesh.locate_entities_boundary(domain, dim - 1, lambda x: np.isclose(x[axis], where))
+
+    bcs = conditions(V, face)
     A = petsc.assemble_matrix(law.a, bcs=bcs)
     A.assemble()
-    nullspace, modes = rigid_body_modes(V)
-    A.setNearNullSpace(nullspace)
-    L = fem.form(ufl.inner(fem.Constant(domain, np.zeros(dim)), ufl.TestFunction(V)) * ufl.dx)
-    b = petsc.assemble_vector(L)
+    A.setNearNullSpace(rigid_body_modes(V)[0])
+    b = la.create_petsc_vector(V.dofmap.index_map, V.dofmap.index_map_bs)  # ghosted, for the lifting
+    b.set(0.0)
     petsc.apply_lifting(b, [law.a], [bcs])
     b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
     petsc.set_bc(b, bcs)
+    return A, b, V, law
+
+
+def _uniaxial(comm, dim, material):
+    """Compress along the last axis by STRAIN with frictionless (sliding) ends and symmetry planes."""
+    height = 2.0
+
+    def conditions(V, face):
+        # Each axis held normal to its plane at 0; the last one also displaced on top. Lateral faces free.
+        bcs = [fem.dirichletbc(0.0, fem.locate_dofs_topological(V.sub(a), dim - 1, face(a, 0.0)), V.sub(a))
+               for a in range(dim)]
+        top = fem.locate_dofs_topological(V.sub(dim - 1), dim - 1, face(dim - 1, height))
+        return bcs + [fem.dirichletbc(STRAIN * height, top, V.sub(dim - 1))]
+
+    A, b, V, law = _block_system(comm, dim, material, conditions)
     u = fem.Function(V)
     ksp = linear.create_ksp(comm, A, linear.LinearSolverParameters(rtol=1e-12, options_prefix="uniaxial_"), V)
     linear.solve(ksp, b, u.x.petsc_vec)
     u.x.scatter_forward()
+    ksp.destroy()
     return HydrostaticStress(law, u).project()
 
 
@@ -78,25 +88,14 @@ def _sheared_block(comm, dim, degree=2):
     """A block clamped below and sheared on top at nu = 0.49: a displacement far from
     linear, so that the coarse level of a multigrid does not contain the solution.
     Returns the system (A, b) and its space."""
-    domain = _block(comm, dim)
-    n_cells = domain.topology.index_map(dim).size_local
-    tags = mesh.meshtags(domain, dim, np.arange(n_cells, dtype=np.int32), np.ones(n_cells, dtype=np.int32))
-    V = displacement_space(domain, degree)
-    law = Elasticity(V, tags, {1: Material(1.1, 0.49)})
     shear = np.zeros(dim)
     shear[0] = 0.01
-    bcs = []
-    for where, value in ((0.0, np.zeros(dim)), (2.0, shear)):
-        facets = mesh.locate_entities_boundary(domain, dim - 1, lambda x, w=where: np.isclose(x[dim - 1], w))
-        bcs.append(fem.dirichletbc(value, fem.locate_dofs_topological(V, dim - 1, facets), V))
-    A = petsc.assemble_matrix(law.a, bcs=bcs)
-    A.assemble()
-    A.setNearNullSpace(rigid_body_modes(V)[0])
-    b = la.create_petsc_vector(V.dofmap.index_map, V.dofmap.index_map_bs)  # ghosted, for the lifting
-    b.set(0.0)
-    petsc.apply_lifting(b, [law.a], [bcs])
-    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-    petsc.set_bc(b, bcs)
+
+    def conditions(V, face):
+        return [fem.dirichletbc(value, fem.locate_dofs_topological(V, dim - 1, face(dim - 1, where)), V)
+                for where, value in ((0.0, np.zeros(dim)), (2.0, shear))]
+
+    A, b, V, _ = _block_system(comm, dim, Material(1.1, 0.49), conditions, degree)
     return A, b, V
 
 
@@ -137,5 +136,22 @@ def test_a_solver_does_not_inherit_the_defaults_of_another_method(comm):
     A2, _, V2 = _sheared_block(comm, 2)
     A3, _, V3 = _sheared_block(comm, 3)
     parameters = linear.LinearSolverParameters(options_prefix="shared_")
-    types = [linear.create_ksp(comm, A, parameters, V).getPC().getType() for A, V in ((A2, V2), (A3, V3), (A2, V2))]
+    solvers = [linear.create_ksp(comm, A, parameters, V) for A, V in ((A2, V2), (A3, V3), (A2, V2))]
+    types = [ksp.getPC().getType() for ksp in solvers]
+    for ksp in solvers:
+        ksp.destroy()
     assert types == ["mg", "gamg", "mg"]
+
+
+def test_a_users_option_set_after_a_solver_is_kept(comm):
+    """A key create_ksp wrote as a default, then set by the user, is the user's."""
+    A, _, V = _sheared_block(comm, 3)
+    parameters = linear.LinearSolverParameters(method="gamg", options_prefix="kept_")
+    options = PETSc.Options()
+    first = linear.create_ksp(comm, A, parameters, V)
+    options["kept_pc_gamg_threshold"] = 0.05
+    second = linear.create_ksp(comm, A, parameters, V)
+    value = options.getReal("kept_pc_gamg_threshold", -1.0)
+    for ksp in (first, second):
+        ksp.destroy()
+    assert value == 0.05

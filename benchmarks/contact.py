@@ -42,7 +42,7 @@ RESULTS = pathlib.Path(__file__).resolve().parent / "results"
 INDENTATION_MM = 0.005
 ACCURACY = 0.01
 LEVELS = {  # h at the contact (mm): graded meshes (h_far 0.25 mm beyond the zone), uniform meshes
-    3: {"graded": (0.02, 0.014, 0.01), "uniform": (0.2, 0.15, 0.12, 0.1)},
+    3: {"graded": (0.02, 0.014, 0.01), "uniform": (0.2, 0.15, 0.12, 0.1, 0.08, 0.06)},
     2: {"graded": (0.004, 0.002, 0.001), "uniform": (0.04, 0.02, 0.01, 0.007, 0.005)},
 }
 

@@ -30,6 +30,7 @@ import ufl
 from growth.checks import check
 from models.parameters import CARTILAGE, Material
 from models.tags import Body
+from solvers import linear
 
 
 @dataclass(frozen=True)
@@ -174,9 +175,7 @@ class GrowthProblem:
 
     def solve(self) -> dolfinx.fem.Function:
         """The growth displacement [mm], with no rigid part (Euclidean dof inner product)."""
-        self.ksp.solve(self.b, self.u.x.petsc_vec)
-        reason = self.ksp.getConvergedReason()
-        check("growth solver converged reason", reason, reason > 0, "> 0 (PETSc KSPConvergedReason)")
+        linear.solve(self.ksp, self.b, self.u.x.petsc_vec)
         self.nullspace.remove(self.u.x.petsc_vec)
         self.u.x.scatter_forward()
         return self.u

@@ -48,7 +48,8 @@ from models.tags import PROXIMAL_CONTACT
 from runs import checkpoint, report
 from runs.config import ConfigError, RunConfig, load
 from runs.morphometrics import far_end_centre, rudiment_shape
-from solvers.contact import ContactSolver
+from solvers.contact import ActiveSetError, ContactSolver
+from solvers.linear import KrylovError
 from solvers.loading import bring_into_contact
 
 RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
@@ -86,6 +87,10 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
                                Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
         try:
             result = solver.solve_past_touch(direction, config.loading.indentation_mm, label=label)
+        except (ActiveSetError, KrylovError) as error:
+            # Raised on every rank alike (their tests are on reduced values): the run can stop
+            # cleanly, with the steps already written kept for a resume.
+            raise RunError(str(error)) from error
         finally:
             solver.destroy()
         if not result.contact_area_mm2 > 0:
@@ -298,8 +303,12 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
 
         growth_started = time.perf_counter()
         problem = GrowthProblem(jm.mesh, jm.cell_tags, rates.strain, bodies=RUDIMENTS, params=eigen)
-        u = problem.solve()
-        problem.destroy()
+        try:
+            u = problem.solve()
+        except KrylovError as error:
+            raise RunError(f"{config.name} step {step}: growth solve: {error}") from error
+        finally:
+            problem.destroy()
         reference = jm.mesh.geometry.x.copy()
         warp(jm.mesh, u)
         realign(jm.mesh, jm.cell_tags, jm.facet_tags, reference, rest_direction, state["rest_approach_mm"])

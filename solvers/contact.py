@@ -261,8 +261,9 @@ class ContactSolver:
     def solve(self, load_displacement_mm, label="", monitor=None):
         """Solve with `load_displacement_mm` (gdim vector) on the loaded surface.
 
-        `label` names the load case in the error raised when the active set does
-        not settle within `max_active_set_iterations`. `monitor(iteration, krylov
+        `label` names the load case in the errors raised when the active set does
+        not settle within `max_active_set_iterations` (ActiveSetError) and when a
+        linear solve stops short of its tolerance (linear.KrylovError). `monitor(iteration, krylov
         iterations, points changed, points active, gap error)` is called per iteration.
         """
         p = self.parameters
@@ -282,7 +283,11 @@ class ContactSolver:
         try:
             for iteration in range(1, p.max_active_set_iterations + 1):
                 self.ksp.setTolerances(rtol=rtol)
-                its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
+                try:
+                    its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
+                except linear.KrylovError as error:
+                    raise linear.KrylovError(f"contact solve of load case {label!r}, active-set "
+                                             f"iteration {iteration}: {error}") from None
                 self.ksp.getPC().setReusePreconditioner(True)
                 krylov.append(its)
                 t_assemble, t_solve = t_assemble + dt_assemble, t_solve + dt_solve

@@ -139,13 +139,25 @@ def _two_levels(pc, V):
     P.destroy()  # the PC holds its own reference
 
 
+class KrylovError(RuntimeError):
+    """A linear solve that stopped without converging."""
+
+
+_REASONS = {getattr(PETSc.KSP.ConvergedReason, name): name for name in dir(PETSc.KSP.ConvergedReason)
+            if name.startswith("DIVERGED")}
+
+
 def solve(ksp, b, x):
-    """Solve, raising if PETSc reports divergence (an SPD operator should never diverge)."""
+    """Solve, raising KrylovError if PETSc stops short of the tolerance, with its reason:
+    DIVERGED_MAX_IT is the iteration cap, the others a breakdown (an SPD operator should
+    never need them)."""
     ksp.solve(b, x)
     reason = ksp.getConvergedReason()
     if reason < 0:
-        raise RuntimeError(
-            f"Krylov solver diverged (reason {reason}) after {ksp.getIterationNumber()} "
-            f"iterations, residual {ksp.getResidualNorm():.3e}"
+        rtol, _, _, max_it = ksp.getTolerances()
+        raise KrylovError(
+            f"Krylov solver stopped with {_REASONS.get(reason, reason)} after {ksp.getIterationNumber()} "
+            f"iterations (max_iterations {max_it}), residual {ksp.getResidualNorm():.3e} "
+            f"(rtol {rtol:g} of |b| = {b.norm():.3e})"
         )
     return ksp.getIterationNumber()

@@ -8,7 +8,7 @@ from models.tags import Body, Surface
 from solvers import loading, poses
 from solvers.contact import ActiveSetError, ContactParameters, ContactSolver
 from solvers.elasticity import CARTILAGE
-from solvers.linear import LinearSolverParameters
+from solvers.linear import KrylovError, LinearSolverParameters
 from solvers.output import write_xdmf
 from solvers.stress import extremes
 from tests import hertz_geometries
@@ -190,6 +190,15 @@ def test_active_set_cap_names_case_and_iteration(comm):
                                                                        initial_overlap_fraction=0.0))
     with pytest.raises(ActiveSetError, match=r"'pose 7'.*iteration 1.*penetration"):
         solver.solve(INDENTATION_MM * _down(2), label="pose 7")
+
+
+def test_krylov_cap_names_case_iteration_and_residual(comm):
+    mesh, cells, facets = hertz_geometries.sphere_on_sphere(comm, dim=2)
+    solver = _solver(mesh, cells, facets, linear_parameters=LinearSolverParameters(max_iterations=2))
+    with pytest.raises(KrylovError, match=r"'pose 8', active-set iteration 1: .*DIVERGED_MAX_IT after 2 "
+                                          r"iterations.*residual \d\.\d{3}e[-+]\d\d"):
+        solver.solve(INDENTATION_MM * _down(2), label="pose 8")
+    solver.destroy()
 
 
 @pytest.mark.parametrize("key,value", [("penalty_factor", -1.0), ("max_active_set_iterations", 0),

@@ -1,13 +1,16 @@
 """The growth simulation end to end on fast 2D cases: outcomes, resume, errors."""
 
+import functools
 import pathlib
 
 import pytest
 
 from runs import config as run_config
+from runs import simulate
 from runs.config import ConfigError
 from runs.simulate import RunError, run
 from solvers.contact import ContactSolver
+from solvers.linear import LinearSolverParameters
 
 TIMING = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
@@ -153,3 +156,24 @@ def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path, monkeypatch
             "poses": {"axial": {"sagittal_deg": 0.0}}, "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}]}
     with pytest.raises(RunError, match=r"too-coarse step 1 pose axial: no contact found .* refine the mesh"):
         run(run_config.parse(data), shared_tmp_path / "coarse", comm=comm)
+
+
+CAPPED = {"name": "capped", "geometry": {"kind": "paralysis", "dim": 2, "capsule": False, "mesh": "coarse"},
+          "poses": {"axial": {"sagittal_deg": 0.0}}, "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}]}
+
+
+@pytest.mark.parametrize("solve", ["contact", "growth"])
+def test_a_failed_linear_solve_stops_the_run_naming_where_and_the_residual(comm, shared_tmp_path, monkeypatch,
+                                                                          solve):
+    """A Krylov solve that hits its cap (forced: 2 iterations) stops the run with a RunError
+    naming the step, the solve (pose and active-set iteration, or growth) and the residual."""
+    if solve == "contact":
+        capped = functools.partial(ContactSolver, linear_parameters=LinearSolverParameters(max_iterations=2))
+        monkeypatch.setattr(simulate, "ContactSolver", capped)
+        where = r"capped step 1 pose axial.*active-set iteration 1: "
+    else:
+        monkeypatch.setattr(simulate, "EigenstrainParameters",
+                            functools.partial(simulate.EigenstrainParameters, max_iterations=2))
+        where = r"capped step 1: growth solve: "
+    with pytest.raises(RunError, match=where + r".*DIVERGED_MAX_IT after 2 iterations.*residual \d"):
+        run(run_config.parse(CAPPED), shared_tmp_path / f"capped-{solve}", comm=comm)

@@ -21,9 +21,13 @@ The active-set iterations come in two phases. First the penalty alone, with
 loose linear solves (unsettled_rtol) warm-started from each other: these only
 move the set, mostly shedding a ring of rim facets per iteration after the
 first set overshoots. Once the set has settled, solves are accurate and the
-multiplier updates start. The multipliers thus never see a loose solve, and
-the result does not depend on it (nor on the preconditioner, i.e. the number
-of ranks). One preconditioner, built for the first set, serves all of them.
+multiplier updates start. The multipliers thus never see a loose solve's
+error. The set itself follows the path: a preconditioner that moves the loose
+solves differently (another smoother; GAMG on another number of ranks) may
+settle on a neighbouring set, within active_set_tolerance (2D Hertz at 217 k
+dofs: force 1e-4 to 2.3e-4 apart with 2, 4 or 5 Chebyshev steps instead of 3;
+3D at 104 k dofs: 5e-6 apart on 1 and 2 ranks). One preconditioner, built for
+the first set, serves all of them.
 
 dolfinx has no form for the coupling, so it is added to the assembled PETSc
 matrix with global dof numbers. The union of the elastic sparsity and the
@@ -318,8 +322,8 @@ class ContactSolver:
                     monitor(iteration, krylov[-1], changed, n_active, penetration)
                 if rtol > tight:
                     # Loose solves only move the set; the multipliers are updated from accurate
-                    # solves alone, so that the result does not depend on the loose solves' errors
-                    # (which differ with the preconditioner, and so with the number of ranks).
+                    # solves alone, so that they carry none of the loose solves' errors (which
+                    # differ with the preconditioner, and so with the number of ranks).
                     rtol = tight if set_settled else rtol
                     active = new_active
                     continue

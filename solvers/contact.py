@@ -156,6 +156,8 @@ class ContactSolver:
         self.nullspace, self._modes = rigid_body_modes(self.V)
         self.K.setNearNullSpace(self.nullspace)
         self.ksp = linear.create_ksp(self.comm, self.K, linear_parameters, self.V)
+        self._aggregate_apart = self._bodies_share_a_rank(cell_tags, materials)
+        self._prolongators_kept = False
         self.b = self.K.createVecLeft()
         self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)
         self._loaded_body_dofs = self._dofs_of_body_with(cell_tags, loaded_tag)
@@ -189,6 +191,29 @@ class ContactSolver:
         pattern.destroy()
         coupling.destroy()
         return K0
+
+    def _bodies_share_a_rank(self, cell_tags, materials):
+        """Whether some rank owns cells of two bodies. Smoothed aggregation there, on the
+        operator with the contact coupling, forms aggregates across the interface, whose
+        rigid modes tie both bodies together exactly where they press into each other:
+        for the hinge at 45 degrees on 1 rank that took 299 Krylov iterations instead
+        of 164 with aggregates formed without the coupling."""
+        n_owned = self.V.mesh.topology.index_map(self.V.mesh.topology.dim).size_local
+        owned = cell_tags.indices < n_owned
+        here = set(np.unique(cell_tags.values[owned]).tolist()) & {int(b) for b in materials}
+        return self.comm.allreduce(len(here) > 1, op=MPI.LOR)
+
+    def _prepare_preconditioner(self, bcs, active):
+        """Make the next linear solve set its preconditioner up. Where bodies share a rank,
+        GAMG first aggregates the operator without the coupling, once per solver (or per
+        fresh start); each set-up then only forms the coarse operators, which hold it.
+        (Where every rank owns one body, aggregates cannot cross the interface; there
+        this saved 13 % of the Krylov iterations and cost as much in set-up.)"""
+        if self._aggregate_apart and not self._prolongators_kept:
+            self._assemble(np.zeros_like(active), np.zeros(len(self.pairs.penalty)))
+            self._apply_dirichlet(bcs)
+            self._prolongators_kept = linear.keep_prolongators(self.ksp)
+        self.ksp.getPC().setReusePreconditioner(False)
 
     def _dofs_of_body_with(self, cell_tags, facet_tag):
         """Block dofs of the bodies (cell tags) that own the facets tagged facet_tag."""
@@ -280,7 +305,7 @@ class ContactSolver:
         self._rigid_guess(load_displacement_mm, 1.0)
         # The preconditioner of the first solve serves the whole solve: the active-set
         # iterations change the operator only by the penalty of rim facets.
-        self.ksp.getPC().setReusePreconditioner(False)
+        self._prepare_preconditioner(bcs, active)
         tight = self.ksp.getTolerances()[0]
         rtol = max(tight, p.unsettled_rtol)
         krylov, t_assemble, t_solve = [], 0.0, 0.0
@@ -397,8 +422,11 @@ class ContactSolver:
         """The linear elastic solve of the system with a given active set, from u = 0 and a fresh
         preconditioner: what one elastic solve of this mesh costs (benchmarks)."""
         self.u.x.array[:] = 0.0
-        self.ksp.getPC().setReusePreconditioner(False)
-        return self._linear_solve(self._conditions(load_displacement_mm), active, multiplier)
+        linear.set_up_afresh(self.ksp)
+        self._prolongators_kept = False
+        bcs = self._conditions(load_displacement_mm)
+        self._prepare_preconditioner(bcs, active)
+        return self._linear_solve(bcs, active, multiplier)
 
     def _result(self, pressure, active, contact_measure, penetration, iterations, krylov):
         """`pressure` per facet is its force over its area, acting on its points in `active`,

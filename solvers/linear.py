@@ -139,6 +139,36 @@ def _two_levels(pc, V):
     P.destroy()  # the PC holds its own reference
 
 
+def keep_prolongators(ksp):
+    """Set up ksp's GAMG hierarchy now, from its operator's present values, and keep those
+    prolongators: later set-ups (the same sparsity, other values) only form the coarse
+    operators P^T A P anew (PETSc's pc_gamg_reuse_interpolation, unless the user set it).
+    False, and nothing done, when the preconditioner is not GAMG."""
+    pc = ksp.getPC()
+    if pc.getType() != PETSc.PC.Type.GAMG:
+        return False
+    options = PETSc.Options()
+    key = ksp.getOptionsPrefix() + "pc_gamg_reuse_interpolation"
+    ours = not options.hasName(key)
+    if ours:
+        options[key] = True
+    pc.setFromOptions()
+    if ours:  # for this PC only, not for the next solver under the prefix
+        options.delValue(key)
+    ksp.setUp()
+    return True
+
+
+def set_up_afresh(ksp):
+    """Make the next solve set the preconditioner up from scratch, prolongators and all."""
+    pc = ksp.getPC()
+    if pc.getType() == PETSc.PC.Type.GAMG:
+        A, P = ksp.getOperators()
+        pc.reset()  # drops the operators too
+        ksp.setOperators(A, P)
+    pc.setReusePreconditioner(False)
+
+
 class KrylovError(RuntimeError):
     """A linear solve that stopped without converging."""
 

@@ -184,6 +184,52 @@ def test_loose_first_iterations_reach_the_accurate_state(comm):
     assert sum(loose_its) < sum(its)
 
 
+def _coarse_basis_across_bodies(solver, cells):
+    """How many columns of GAMG's finest prolongator have support in both bodies."""
+    pc = solver.ksp.getPC()
+    P = pc.getMGInterpolation(pc.getMGLevels() - 1)
+    V, bs = solver.V, solver.V.dofmap.index_map_bs
+    body = np.full(P.getLocalSize()[0], -1)
+    n_owned = V.dofmap.index_map.size_local
+    for b in MATERIALS:
+        blocks = np.unique(V.dofmap.list[cells.find(int(b))])
+        blocks = blocks[blocks < n_owned]
+        body[(bs * blocks[:, None] + np.arange(bs)).ravel()] = int(b)
+    indptr, columns, values = P.getValuesCSR()
+    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    keep = values != 0
+    n = P.getSize()[1]
+    lo, hi = np.full(n, np.iinfo(np.int64).max), np.full(n, -1)
+    np.minimum.at(lo, columns[keep], body[rows[keep]])
+    np.maximum.at(hi, columns[keep], body[rows[keep]])
+    solver.comm.Allreduce(MPI.IN_PLACE, lo, op=MPI.MIN)
+    solver.comm.Allreduce(MPI.IN_PLACE, hi, op=MPI.MAX)
+    return int(np.count_nonzero((hi >= 0) & (lo != hi)))
+
+
+def test_gamg_keeps_the_bodies_apart_in_its_coarse_space(comm, monkeypatch):
+    """Where bodies share a rank, GAMG aggregates the operator without the contact
+    coupling: no coarse basis function of the finest prolongator spans both bodies (it
+    would move them rigidly together where they press on each other). Aggregated with the
+    coupling, on one rank, some do. The two give the same contact state."""
+    def run():
+        mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=3, h_contact_mm=0.05, zone_mm=0.1)
+        solver = _solver(mesh, cells, facets)
+        result = solver.solve(INDENTATION_MM * _down(3), label="sphere on plane")
+        state = (result.contact_force[-1], _coarse_basis_across_bodies(solver, cells), result.krylov_iterations)
+        solver.destroy()
+        return state
+    force, across, its = run()
+    monkeypatch.setattr(ContactSolver, "_bodies_share_a_rank", lambda self, cells, materials: False)
+    coupled_force, coupled_across, coupled_its = run()
+    print(f"\ncoarse basis functions across the bodies: {across} apart, {coupled_across} with the coupling; "
+          f"Krylov iterations {sum(its)} and {sum(coupled_its)}")
+    assert across == 0
+    if comm.size == 1:
+        assert coupled_across > 0
+    assert force == pytest.approx(coupled_force, rel=ContactParameters().penetration_rtol)
+
+
 def test_active_set_cap_names_case_and_iteration(comm):
     mesh, cells, facets = hertz_geometries.sphere_on_sphere(comm, dim=2)
     solver = _solver(mesh, cells, facets, parameters=ContactParameters(max_active_set_iterations=1,

@@ -13,7 +13,8 @@ Per mesh level, in one process:
   - elastic: one linear solve of the same system with the final active set frozen,
     from zero with a fresh preconditioner, i.e. a plain elastic solve of that mesh;
   - naive: the contact solve on a uniform mesh with P2, CG and default GAMG
-    (rigid-body near-nullspace only).
+    (rigid-body near-nullspace only), aggregating the operator with the contact
+    coupling (ContactParameters.aggregate_bodies_apart off).
 Accuracy is judged against the finest graded level, sigma_h near the contact
 (within 0.3 mm; the clamped corners are singular). Time to accuracy is the
 total time (set-up and solve, not meshing) of the first level of each kind
@@ -33,7 +34,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 from models.tags import Body, Surface  # noqa: E402
 from solvers import loading  # noqa: E402
-from solvers.contact import ContactSolver  # noqa: E402
+from solvers.contact import ContactParameters, ContactSolver  # noqa: E402
 from solvers.elasticity import CARTILAGE  # noqa: E402
 from solvers.linear import LinearSolverParameters  # noqa: E402
 from tests import hertz_geometries  # noqa: E402
@@ -51,7 +52,7 @@ def down(dim):
     return -np.eye(dim)[dim - 1]
 
 
-def run(comm, dim, mesh_kwargs, linear):
+def run(comm, dim, mesh_kwargs, linear, parameters=ContactParameters()):
     t0 = time.perf_counter()
     mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=dim, **mesh_kwargs)
     loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
@@ -61,7 +62,8 @@ def run(comm, dim, mesh_kwargs, linear):
     t0 = time.perf_counter()
     solver = ContactSolver(mesh, cells, facets, {Body.PROXIMAL: CARTILAGE, Body.DISTAL: CARTILAGE},
                            [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
-                           Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED, linear_parameters=linear)
+                           Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED, parameters=parameters,
+                           linear_parameters=linear)
     t_setup = time.perf_counter() - t0
     result = solver.solve(INDENTATION_MM * down(dim), label=str(mesh_kwargs))
     t_total = time.perf_counter() - t0
@@ -109,7 +111,7 @@ def main(argv=None):
     baseline = []
     for h in LEVELS[dim]["uniform"]:
         kwargs = dict(h_contact_mm=h, h_far_mm=h, zone_mm=0.1)
-        contact, _ = run(comm, dim, kwargs, naive)
+        contact, _ = run(comm, dim, kwargs, naive, ContactParameters(aggregate_bodies_apart=False))
         baseline.append({"mesh": kwargs, "contact": contact})
         if comm.rank == 0:
             print("naive uniform", kwargs, contact, flush=True)

@@ -75,6 +75,9 @@ class ContactParameters:
     # that press join at once, but a facet sheds its points one solve at a time (in 2D,
     # 1/2 took 13-15 active-set iterations, 1/4 takes 4).
     initial_overlap_fraction: float = 0.25
+    # Where a rank owns cells of two bodies, let GAMG aggregate the operator without the
+    # contact coupling (ContactSolver._bodies_share_a_rank says why).
+    aggregate_bodies_apart: bool = True
 
     def __post_init__(self):
         checks = {
@@ -156,7 +159,7 @@ class ContactSolver:
         self.nullspace, self._modes = rigid_body_modes(self.V)
         self.K.setNearNullSpace(self.nullspace)
         self.ksp = linear.create_ksp(self.comm, self.K, linear_parameters, self.V)
-        self._aggregate_apart = self._bodies_share_a_rank(cell_tags, materials)
+        self._aggregate_apart = parameters.aggregate_bodies_apart and self._bodies_share_a_rank(cell_tags, materials)
         self._prolongators_kept = False
         self.b = self.K.createVecLeft()
         self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)

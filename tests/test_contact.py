@@ -207,21 +207,20 @@ def _coarse_basis_across_bodies(solver, cells):
     return int(np.count_nonzero((hi >= 0) & (lo != hi)))
 
 
-def test_gamg_keeps_the_bodies_apart_in_its_coarse_space(comm, monkeypatch):
+def test_gamg_keeps_the_bodies_apart_in_its_coarse_space(comm):
     """Where bodies share a rank, GAMG aggregates the operator without the contact
     coupling: no coarse basis function of the finest prolongator spans both bodies (it
     would move them rigidly together where they press on each other). Aggregated with the
     coupling, on one rank, some do. The two give the same contact state."""
-    def run():
+    def run(apart):
         mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=3, h_contact_mm=0.05, zone_mm=0.1)
-        solver = _solver(mesh, cells, facets)
+        solver = _solver(mesh, cells, facets, parameters=ContactParameters(aggregate_bodies_apart=apart))
         result = solver.solve(INDENTATION_MM * _down(3), label="sphere on plane")
         state = (result.contact_force[-1], _coarse_basis_across_bodies(solver, cells), result.krylov_iterations)
         solver.destroy()
         return state
-    force, across, its = run()
-    monkeypatch.setattr(ContactSolver, "_bodies_share_a_rank", lambda self, cells, materials: False)
-    coupled_force, coupled_across, coupled_its = run()
+    force, across, its = run(apart=True)
+    coupled_force, coupled_across, coupled_its = run(apart=False)
     print(f"\ncoarse basis functions across the bodies: {across} apart, {coupled_across} with the coupling; "
           f"Krylov iterations {sum(its)} and {sum(coupled_its)}")
     assert across == 0

@@ -152,14 +152,15 @@ def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path, monkeypatch
     placed 20 um too early, so the 10 um indentation leaves the bodies apart) stops
     the run with the reason instead of growing a shape from a stress-free state."""
     monkeypatch.setattr(ContactSolver, "touch_offset", lambda self, direction: -0.020)
-    data = {"name": "too-coarse", "geometry": {"kind": "paralysis", "dim": 2, "capsule": False, "mesh": "coarse"},
-            "poses": {"axial": {"sagittal_deg": 0.0}}, "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}]}
     with pytest.raises(RunError, match=r"too-coarse step 1 pose axial: no contact found .* refine the mesh"):
-        run(run_config.parse(data), shared_tmp_path / "coarse", comm=comm)
+        run(_one_static_step("too-coarse"), shared_tmp_path / "coarse", comm=comm)
 
 
-CAPPED = {"name": "capped", "geometry": {"kind": "paralysis", "dim": 2, "capsule": False, "mesh": "coarse"},
-          "poses": {"axial": {"sagittal_deg": 0.0}}, "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}]}
+def _one_static_step(name):
+    """A coarse 2D paralysis run of one static step in one pose: fails fast where it fails."""
+    return run_config.parse({
+        "name": name, "geometry": {"kind": "paralysis", "dim": 2, "capsule": False, "mesh": "coarse"},
+        "poses": {"axial": {"sagittal_deg": 0.0}}, "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}]})
 
 
 @pytest.mark.parametrize("solve", ["contact", "growth"])
@@ -176,4 +177,4 @@ def test_a_failed_linear_solve_stops_the_run_naming_where_and_the_residual(comm,
                             functools.partial(simulate.EigenstrainParameters, max_iterations=2))
         where = r"capped step 1: growth solve: "
     with pytest.raises(RunError, match=where + r".*DIVERGED_MAX_IT after 2 iterations.*residual \d"):
-        run(run_config.parse(CAPPED), shared_tmp_path / f"capped-{solve}", comm=comm)
+        run(_one_static_step("capped"), shared_tmp_path / f"capped-{solve}", comm=comm)

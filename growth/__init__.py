@@ -1,4 +1,4 @@
-"""One growth step of the rudiments (MODEL.md sections 3 and 4).
+"""One growth step of the rudiments (docs/model.md sections 3 and 4).
 
 - density: chondrocyte density Cd(xi) along each rudiment, a P1 field.
 - law: growth rates eps_b, eps_m and strain eps_g per node; biological share.

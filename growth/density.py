@@ -3,7 +3,7 @@
 The density is also the biological growth rate, eps_b = Cd(xi), per step.
 xi is the normalised distance along the rudiment's long axis; by default
 xi = 1 at the articular (joint) end, so that the density is highest at the
-joint as the paper says (MODEL.md section 3, Decision).
+joint as the paper says (docs/model.md section 3, Decision).
 """
 
 from dataclasses import dataclass

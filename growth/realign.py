@@ -1,4 +1,4 @@
-"""Realignment after a growth step (MODEL.md section 4, step 5).
+"""Realignment after a growth step (docs/model.md section 4, step 5).
 
 The growth solve leaves each rudiment free, so growth moves and turns it a
 little. Before the next step:

@@ -1,4 +1,4 @@
-"""The paper's findings (MODEL.md section 5) as numbers read from runs.
+"""The paper's findings (docs/model.md section 5) as numbers read from runs.
 
 Each outcome compares the last row of one run's metrics with its first, or
 with the last row of the biological-only run of the same dimension, and says

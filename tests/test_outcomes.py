@@ -1,4 +1,4 @@
-"""The paper's findings on the shipped 2D runs (MODEL.md section 5).
+"""The paper's findings on the shipped 2D runs (docs/model.md section 5).
 
 The runs with the paper's biological share (0.8) are judged; the README
 reports the same table. Where a run disagrees with the paper the test is a

@@ -11,6 +11,13 @@ so the interfaces stay contact interfaces).
 surface loops, and a volume is meshed inside. 2D: the boundary segments,
 chained into closed loops, become Gmsh lines of one element each, bounding a
 plane surface.
+
+Contact zones (models/refinement.py), recomputed on the grown shape by the
+caller, refine the new mesh. In 2D a boundary segment longer than the size
+its zone asks for is split along its chord: the contact is resolved again,
+though the outline between its old nodes stays straight. In 3D the boundary
+triangles are kept as they were (their refinement is that of the mesh they
+came from) and only the interior follows the zones.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ import numpy as np
 from mpi4py import MPI
 
 from models.mesh import JointMesh, distribute, entity_nodes, gmsh_session
+from models.refinement import Zone, add_size_fields, size_at
 from models.tags import SURFACES_OF, Body, Surface
 
 RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
@@ -117,8 +125,9 @@ def _loops(segments: np.ndarray) -> list[list[int]]:
     return loops
 
 
-def _build_2d(facets, coords, has_capsule: bool) -> None:
-    """Lines of one element each along the chained boundary, plane surfaces."""
+def _build_2d(facets, coords, has_capsule: bool, wanted_size) -> None:
+    """Lines along the chained boundary, plane surfaces. A line stays one element
+    unless `wanted_size` (mm, at its midpoint) is shorter than it."""
     geo = gmsh.model.geo
     groups: dict[int, list[int]] = {}
 
@@ -138,7 +147,9 @@ def _build_2d(facets, coords, has_capsule: bool) -> None:
                 a, b = segments[i]
                 start, end = (a, b) if a == node else (b, a)
                 line = geo.addLine(points[start], points[end])
-                geo.mesh.setTransfiniteCurve(line, 2)
+                middle = np.pad(0.5 * (coords[start][:2] + coords[end][:2]), (0, 1))[None, :]
+                if wanted_size(middle)[0] >= np.linalg.norm(coords[start] - coords[end]):
+                    geo.mesh.setTransfiniteCurve(line, 2)
                 groups.setdefault(("surface", tags[i]), []).append(line)
                 lines.append(line)
                 node = end
@@ -164,17 +175,31 @@ def _build_2d(facets, coords, has_capsule: bool) -> None:
             gmsh.model.addPhysicalGroup(2, entities, tag=int(key))
 
 
-def remesh(jm: JointMesh, rank: int = 0) -> JointMesh:
-    """A new mesh of the joint in its current shape, on the same ranks."""
+def remesh(jm: JointMesh, zones: list[Zone] = (), rank: int = 0) -> JointMesh:
+    """A new mesh of the joint in its current shape, on the same ranks, refined
+    about the contact `zones` of that shape (see the module docstring)."""
     comm = jm.mesh.comm
     facets, coords = _gather_boundary(jm, rank)
     joint = jm.joint
+    zones = list(zones)
+
+    def wanted_size(points):
+        return size_at(points, zones, joint.mesh, joint.rudiment.radius_mm)
+
     with gmsh_session(comm, "remesh", rank):
         if comm.rank == rank:
             gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
             gmsh.option.setNumber("Mesh.Algorithm", 6)
             gmsh.option.setNumber("Mesh.Algorithm3D", 1)
             gmsh.option.setNumber("Mesh.Optimize", 1)
-            (_build_3d if joint.dim == 3 else _build_2d)(facets, coords, joint.capsule is not None)
+            if joint.dim == 3:
+                _build_3d(facets, coords, joint.capsule is not None)
+            else:
+                _build_2d(facets, coords, joint.capsule is not None, wanted_size)
+            fields = add_size_fields(zones, joint.mesh, joint.rudiment.radius_mm)
+            if fields:
+                smallest = gmsh.model.mesh.field.add("Min")
+                gmsh.model.mesh.field.setNumbers(smallest, "FieldsList", fields)
+                gmsh.model.mesh.field.setAsBackgroundMesh(smallest)
             gmsh.model.mesh.generate(joint.dim)
         return distribute(joint, comm, rank)

@@ -15,6 +15,7 @@ import numpy as np
 
 from models.layout import Frame, layout
 from models.parameters import Joint
+from models.refinement import Zone, add_size_fields
 from models.tags import Body, Surface
 
 _LOADED_END = {Body.PROXIMAL: Surface.PROXIMAL_FIXED, Body.DISTAL: Surface.DISTAL_LOADED}
@@ -99,9 +100,10 @@ def _capsule_surfaces(joint: Joint, tag: int) -> dict[Surface, list[int]]:
 
 
 def _size_field(joint: Joint, frames: dict[Body, Frame], volumes: dict[Body, int],
-                surfaces: dict[Surface, list[int]]) -> None:
-    """Fine at the articular surfaces, `far_ratio` coarser in the rest of each
-    rudiment, grading to `capsule_ratio` coarser in the capsule."""
+                surfaces: dict[Surface, list[int]], zones: list[Zone]) -> None:
+    """Fine at the articular surfaces, finer still in the contact zones,
+    `far_ratio` coarser in the rest of each rudiment, grading to
+    `capsule_ratio` coarser in the capsule."""
     f = gmsh.model.mesh.field
     d = joint.dim
     h = joint.mesh.size_mm
@@ -134,6 +136,7 @@ def _size_field(joint: Joint, frames: dict[Body, Frame], volumes: dict[Body, int
     if joint.capsule is not None:
         rudiment_boundary = [s for key, tags in surfaces.items() if key < Surface.CAPSULE_INNER for s in tags]
         fields.append(threshold(rudiment_boundary, h_far, h_capsule, 2 * R))
+    fields += add_size_fields(zones, joint.mesh, joint.rudiment.radius_mm)
     smallest = f.add("Min")
     f.setNumbers(smallest, "FieldsList", fields)
     f.setAsBackgroundMesh(smallest)
@@ -142,9 +145,9 @@ def _size_field(joint: Joint, frames: dict[Body, Frame], volumes: dict[Body, int
     gmsh.option.setNumber("Mesh.MeshSizeMax", h_capsule)
 
 
-def build(joint: Joint) -> None:
+def build(joint: Joint, zones: list[Zone] = ()) -> None:
     """Create the geometry, physical groups and size field of `joint` in the
-    current Gmsh model (call on one rank only)."""
+    current Gmsh model (call on one rank only), refined about `zones`."""
     d = joint.dim
     frames = layout(joint)
     occ = gmsh.model.occ
@@ -166,7 +169,7 @@ def build(joint: Joint) -> None:
             raise RuntimeError(f"geometry of {joint.kind}: no boundary classified as {surface.name}")
         gmsh.model.addPhysicalGroup(d - 1, tags, tag=int(surface), name=surface.name.lower())
 
-    _size_field(joint, frames, volumes, surfaces)
+    _size_field(joint, frames, volumes, surfaces, list(zones))
     gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay
     gmsh.option.setNumber("Mesh.Algorithm3D", 1)  # Delaunay, deterministic
     gmsh.option.setNumber("Mesh.Optimize", 1)

@@ -11,6 +11,7 @@ from mpi4py import MPI
 
 from models.geometry import build
 from models.parameters import Joint
+from models.refinement import Zone
 
 
 @dataclass
@@ -111,10 +112,11 @@ class gmsh_session:
 
 
 def create_mesh(joint: Joint, comm: MPI.Comm = MPI.COMM_WORLD, rank: int = 0,
-                verbose: bool = False) -> JointMesh:
-    """Mesh `joint` with Gmsh on `rank` and distribute it over `comm`."""
+                verbose: bool = False, zones: list[Zone] = ()) -> JointMesh:
+    """Mesh `joint` with Gmsh on `rank` and distribute it over `comm`, refined
+    about the contact `zones` (models/refinement.py; none: uniform at the joint)."""
     with gmsh_session(comm, f"{joint.kind}-{joint.dim}d", rank, verbose):
         if comm.rank == rank:
-            build(joint)
+            build(joint, zones)
             gmsh.model.mesh.generate(joint.dim)
         return distribute(joint, comm, rank)

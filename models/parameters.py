@@ -31,8 +31,13 @@ def _check(key: str, value, ok: bool, allowed: str) -> None:
         raise ParameterError(f"{key} = {value!r} is out of range: allowed {allowed}")
 
 
+def _is_number(value) -> bool:
+    """A finite int or float; a bool is not a number."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _positive(key: str, value: float) -> None:
-    _check(key, value, isinstance(value, (int, float)) and math.isfinite(value) and value > 0, "> 0")
+    _check(key, value, _is_number(value) and value > 0, "> 0")
 
 
 @dataclass(frozen=True)
@@ -106,28 +111,53 @@ class Capsule:
 
 @dataclass(frozen=True)
 class MeshSize:
-    """One resolution parameter, `size_mm`: the element size at the articular
-    surfaces. The rest of each rudiment gets `far_ratio` times it, the capsule
-    grades from that up to `capsule_ratio` times it away from the rudiments."""
+    """The mesh resolution: `size_mm`, the element size at the articular
+    surfaces, and `contact_facets`, the number of facets across each contact
+    zone (models/refinement.py), where the mesh is refined to resolve the
+    contact; 0 refines nothing. The rest of each rudiment gets `far_ratio`
+    times `size_mm`, the capsule grades from that up to `capsule_ratio` times
+    it away from the rudiments. About a contact zone the fine size holds
+    within `contact_margin` zone radii and grows back to `size_mm` by
+    `contact_grading` mm of element size per mm of distance.
+    """
 
     size_mm: float = 0.0625
+    contact_facets: int = 8
     far_ratio: float = 1.5
     capsule_ratio: float = 16.0
+    contact_margin: float = 1.5
+    contact_grading: float = 0.3
 
-    # Named levels, from the tests' coarse meshes to production.
-    LEVELS = {"coarse": 0.15, "default": 0.0625, "fine": 0.03}
+    # Named levels (size_mm, contact_facets): from the tests' coarse meshes to
+    # production; "fine" is twice the resolution of "default" in both numbers.
+    LEVELS = {"coarse": (0.15, 4), "default": (0.0625, 8), "fine": (0.03125, 16)}
+    MAX_CONTACT_FACETS = 64
 
     @classmethod
     def level(cls, name: str) -> "MeshSize":
         if name not in cls.LEVELS:
             raise ParameterError(f"mesh.level = {name!r} is out of range: allowed {sorted(cls.LEVELS)}")
-        return cls(size_mm=cls.LEVELS[name])
+        size_mm, contact_facets = cls.LEVELS[name]
+        return cls(size_mm=size_mm, contact_facets=contact_facets)
+
+    def refined(self, factor: int) -> "MeshSize":
+        """`factor` times the resolution in both numbers (h / factor, n x factor)."""
+        return dataclasses.replace(self, size_mm=self.size_mm / factor,
+                                   contact_facets=self.contact_facets * factor)
 
     def __post_init__(self):
         _positive("mesh.size_mm", self.size_mm)
-        _check("mesh.far_ratio", self.far_ratio, self.far_ratio >= 1, ">= 1")
-        _check("mesh.capsule_ratio", self.capsule_ratio, self.capsule_ratio >= self.far_ratio,
+        n = self.contact_facets
+        _check("mesh.contact_facets", n, isinstance(n, int) and not isinstance(n, bool)
+               and 0 <= n <= self.MAX_CONTACT_FACETS, f"a whole number in [0, {self.MAX_CONTACT_FACETS}]")
+        _check("mesh.far_ratio", self.far_ratio, _is_number(self.far_ratio) and self.far_ratio >= 1, ">= 1")
+        _check("mesh.capsule_ratio", self.capsule_ratio,
+               _is_number(self.capsule_ratio) and self.capsule_ratio >= self.far_ratio,
                f">= mesh.far_ratio = {self.far_ratio}")
+        _check("mesh.contact_margin", self.contact_margin,
+               _is_number(self.contact_margin) and self.contact_margin >= 1, ">= 1")
+        _check("mesh.contact_grading", self.contact_grading,
+               _is_number(self.contact_grading) and 0 < self.contact_grading <= 2, "(0, 2]")
 
 
 KINDS = ("hinge", "ball_and_socket", "paralysis")

@@ -10,7 +10,7 @@ new code. Every error names the key, its value and the allowed range.
     kind = "hinge"
     dim = 3
     capsule = true          # or false, or { diameter_mm = 10.0, truncation_mm = 4.0 }
-    mesh = "default"        # a level (coarse, default, fine) or { size_mm = 0.05 }
+    mesh = "default"        # a level (coarse, default, fine) or { size_mm = 0.05, contact_facets = 8 }
     start_pose = "45"
     [poses]
     45 = { sagittal_deg = 45.0 }
@@ -46,6 +46,12 @@ def _number(key: str, value, low=-math.inf, high=math.inf, low_open=False) -> fl
     if value < low or value > high or (low_open and value == low):
         _fail(key, value, f"{'(' if low_open else '['}{low}, {high}]")
     return float(value)
+
+
+def _whole(key: str, value, low: int, high: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        _fail(key, value, f"a whole number in [{low}, {high}]")
+    return value
 
 
 def _choice(key: str, value, allowed):
@@ -90,12 +96,25 @@ class Growth:
     xi = 1 (highest density) at the articular end, "far" at the other;
     biological_share: instead of w, the biological share of growth the run
     should have (the paper keeps it at 0.75-0.85): w is then set once, on the
-    first loaded step, so that both rudiments together have this share."""
+    first loaded step, so that both rudiments together have this share.
+    substeps: each of the paper's growth steps is split into this many
+    sub-steps of growth time 1/substeps; each re-solves its poses, recomputes
+    the rates, grows, warps and realigns (1: the paper's steps as they are).
+    max_strain_increment: a sub-step whose largest nodal growth-strain
+    increment |eps_g| exceeds this stops the run, naming the substeps that
+    would keep it under: the growth is applied as a small-strain eigenstrain,
+    linear in eps_g, so an increment of order 1 would give a shape that
+    depends on how the step was cut (docs/convergence.md)."""
 
     density: str = "cubic"
     weight_per_MPa: float = 1.0
     xi_one_at: str = "articular"
     biological_share: float | None = None
+    substeps: int = 1
+    max_strain_increment: float = 0.25
+
+
+MAX_SUBSTEPS = 64
 
 
 @dataclass(frozen=True)
@@ -186,9 +205,7 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         key = f"phases[{i}]"
         _only(key, ph, {"kind", "steps", "poses"})
         kind = _choice(f"{key}.kind", ph.get("kind"), PHASE_KINDS)
-        steps = ph.get("steps")
-        if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 1000:
-            _fail(f"{key}.steps", steps, "a whole number in [1, 1000]")
+        steps = _whole(f"{key}.steps", ph.get("steps"), 1, 1000)
         names = ph.get("poses", [])
         if not isinstance(names, list) or any(n not in poses for n in names):
             _fail(f"{key}.poses", names, f"a list of names from [poses]: {sorted(poses)}")
@@ -229,7 +246,11 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         density=_choice("growth.density", growth_table.get("density", "cubic"), ("cubic", "linear")),
         weight_per_MPa=_number("growth.weight_per_MPa", growth_table.get("weight_per_MPa", 1.0), 0.0),
         xi_one_at=_choice("growth.xi_one_at", growth_table.get("xi_one_at", "articular"), ("articular", "far")),
-        biological_share=None if share is None else _number("growth.biological_share", share, 0.0, 1.0, low_open=True))
+        biological_share=None if share is None else _number("growth.biological_share", share, 0.0, 1.0, low_open=True),
+        substeps=_whole("growth.substeps", growth_table.get("substeps", Growth.substeps), 1, MAX_SUBSTEPS),
+        max_strain_increment=_number("growth.max_strain_increment",
+                                     growth_table.get("max_strain_increment", Growth.max_strain_increment),
+                                     0.0, 1.0, low_open=True))
     loading_table = data.get("loading", {})
     _only("loading", loading_table, {"indentation_mm"})
     loading = Loading(_number("loading.indentation_mm", loading_table.get("indentation_mm", 0.010),

@@ -1,10 +1,11 @@
 """Shape numbers of a joint, from its mesh: what the paper shows as pictures.
 
-- Signed curvature of each articular surface at the sagittal midline (1/mm):
-  positive convex (bulging towards the other rudiment), negative concave.
-  It is the curvature of a circle fitted to the section of the articular
-  surface by the sagittal plane, within `half_width_mm` of the long axis.
-  A hemisphere of radius R gives 1/R, a flat plate 0.
+- The profile of each articular surface in the sagittal section (and the
+  frontal one in 3D), measured along its arc (runs/profiles.py): the local
+  curvature at the midline (1/mm) and the depth of the midline below the chord
+  across one rudiment radius (um): positive convex (bulging towards the other
+  rudiment), negative concave. A hemisphere of radius R gives 1/R and a depth
+  of R - sqrt(R^2 - R^2/4), a flat plate 0 and 0.
 - Volume, length (extent along the long axis) and width (extent across it in
   the sagittal plane) of each rudiment.
 - Epiphyseal volume posterior (x < 0) and anterior (x > 0) of the long axis,
@@ -20,13 +21,13 @@ from dataclasses import dataclass
 
 import dolfinx
 import numpy as np
-import scipy.linalg
 import ufl
 from mpi4py import MPI
 
 from models import Body, Frame, Surface
 from models.mesh import entity_nodes
 from models.tags import ARTICULAR
+from runs.profiles import ProfileMeasures, ProfileParameters, surface_profile
 
 FAR_END = {Body.PROXIMAL: Surface.PROXIMAL_FIXED, Body.DISTAL: Surface.DISTAL_LOADED}
 
@@ -79,55 +80,25 @@ def far_end_centre(mesh, facet_tags, body: Body) -> np.ndarray:
     return total / count
 
 
-def midline_curvature(outline: np.ndarray, origin: np.ndarray, axis: np.ndarray,
-                      half_width_mm: float) -> float:
-    """Signed curvature (1/mm) at the axis line of an outline in the sagittal plane.
-
-    `origin` is a point of the axis line, `axis` points into the body. The
-    points within `half_width_mm` of the axis get a circle fitted to them
-    (Pratt's algebraic fit, which takes a straight line as a circle of zero
-    curvature, and is exact for a circle from three points up)."""
-    a = axis / np.linalg.norm(axis)
-    n = np.array([-a[1], a[0]])
-    s, t = (outline - origin) @ a, (outline - origin) @ n
-    near = np.abs(t) <= half_width_mm
-    if np.count_nonzero(near) < 3:
-        raise ValueError(f"only {np.count_nonzero(near)} outline points within {half_width_mm} mm of the axis; "
-                         "widen half_width_mm or refine the mesh")
-    # Centred and scaled for conditioning: F = A |p|^2 + B t + C s + D = 0.
-    t0, s0 = t[near].mean(), s[near].mean()
-    scale = half_width_mm
-    pt, ps = (t[near] - t0) / scale, (s[near] - s0) / scale
-    Z = np.column_stack([pt**2 + ps**2, pt, ps, np.ones_like(pt)])
-    N = np.array([[0, 0, 0, -2], [0, 1, 0, 0], [0, 0, 1, 0], [-2, 0, 0, 0]], dtype=float)
-    values, vectors = scipy.linalg.eig(Z.T @ Z, N)
-    values = np.real(values)
-    finite = np.isfinite(values) & (values > -1e-12 * np.abs(values[np.isfinite(values)]).max(initial=1.0))
-    A, B, C, D = np.real(vectors[:, np.flatnonzero(finite)[np.argmin(values[finite])]])
-    norm = np.sqrt(B**2 + C**2 - 4 * A * D)
-    A, B, C, D = A / norm, B / norm, C / norm, D / norm
-    # The circle's point on the axis line (t = 0), nearest the data.
-    ta = (0 - t0) / scale
-    roots = np.roots([A, C, A * ta**2 + B * ta + D]) if abs(A) > 1e-14 else np.array([-(B * ta + D) / C])
-    sa = np.real(roots[np.argmin(np.abs(roots - 0))])
-    # Convex (centre deeper in the body than the surface) when F grows outwards.
-    dF_ds = 2 * A * sa + C
-    return float(-2 * A * np.sign(dF_ds) / scale)
-
-
 @dataclass(frozen=True)
 class RudimentShape:
     volume_mm3: float  # area (mm^2) in 2D
     length_mm: float
     width_mm: float
-    curvature_per_mm: float
     posterior_epiphysis_mm3: float
     anterior_epiphysis_mm3: float
+    profiles: dict[str, ProfileMeasures]  # by plane: "sagittal" (and "frontal" in 3D)
 
 
-def rudiment_shape(mesh, cell_tags, facet_tags, body: Body, frame: Frame,
-                   half_width_mm: float) -> RudimentShape:
-    """The shape numbers of one rudiment (collective over the mesh's ranks)."""
+def rudiment_shape(mesh, cell_tags, facet_tags, body: Body, frame: Frame, radius_mm: float,
+                   params: ProfileParameters = ProfileParameters()) -> RudimentShape:
+    """The shape numbers of one rudiment (collective over the mesh's ranks).
+
+    Args:
+        frame: the rudiment's frame: its axis is the long axis.
+        radius_mm: the unit of the profile widths in `params`: the rudiments'
+            radius, for the plate too, whose contact is with a rudiment's end.
+        params: the widths of the profile measures."""
     comm, gdim = mesh.comm, mesh.geometry.dim
     axis = sagittal(frame.axis)
     axis = axis / np.linalg.norm(axis)
@@ -142,8 +113,10 @@ def rudiment_shape(mesh, cell_tags, facet_tags, body: Body, frame: Frame,
         v.min(initial=np.inf), op=MPI.MIN)
     tip = comm.allreduce(s.min(initial=np.inf), op=MPI.MIN)
 
-    outline = sagittal_outline(mesh, facet_tags, ARTICULAR[body])
-    curvature = midline_curvature(outline, origin, axis, half_width_mm)
+    planes = ("sagittal", "frontal") if gdim == 3 else ("sagittal",)
+    far = far_end_centre(mesh, facet_tags, body)
+    profiles = {plane: surface_profile(mesh, facet_tags, ARTICULAR[body], far, frame.axis, radius_mm,
+                                       params, plane) for plane in planes}
 
     # Volumes by UFL over the body, split by the sign of x, near the tip. The
     # positions enter as Constants, so that the form compiles once for all steps.
@@ -163,7 +136,7 @@ def rudiment_shape(mesh, cell_tags, facet_tags, body: Body, frame: Frame,
         volume_mm3=integral(1.0),
         length_mm=float(extent(s)),
         width_mm=float(extent(t)),
-        curvature_per_mm=curvature,
         posterior_epiphysis_mm3=integral(near_tip * ufl.conditional(ufl.lt(X[0], 0.0), 1.0, 0.0)),
         anterior_epiphysis_mm3=integral(near_tip * ufl.conditional(ufl.gt(X[0], 0.0), 1.0, 0.0)),
+        profiles=profiles,
     )

@@ -2,8 +2,9 @@
 
 Each outcome compares the last row of one run's metrics with its first, or
 with the last row of the biological-only run of the same dimension, and says
-whether the paper's statement holds. Curvatures are at the sagittal midline,
-1/mm, positive convex.
+whether the paper's statement holds. Depths are of the sagittal midline
+below the chord across one rudiment radius, um, positive convex; curvatures
+are the local fit at the midline, 1/mm, positive convex (runs/profiles.py).
 
     env/run python3 -m runs.outcomes out [--dim 2] [--suffix ""]
 """
@@ -41,43 +42,109 @@ def read(folder: pathlib.Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def _kinds(dim: int, suffix: str) -> dict[str, str]:
+    """Short names of the paper runs of `dim`, and their run names."""
+    kinds = {k: f"{k}-{dim}d{suffix}" for k in ("hinge", "ball_and_socket", "paralysis")}
+    if dim == 2:
+        kinds["paralysis_minus60"] = f"paralysis-2d-minus60{suffix}"
+    return kinds
+
+
+BODIES = ("proximal", "distal")
+
+
 def assess(runs: dict[str, list[dict]], dim: int, suffix: str = "", reference_suffix: str = "") -> list[Outcome]:
     """Outcomes for the runs present among {kind}-{dim}d{suffix}; the
-    biological-only run biological-{dim}d{reference_suffix} is the reference."""
-    name = lambda kind: f"{kind}-{dim}d{suffix}"
+    biological-only run biological-{dim}d{reference_suffix} is the reference.
+    Shapes are judged by the midline depth across one radius (um, positive
+    convex), which a concavity narrower than a fit window does not escape."""
+    kinds = _kinds(dim, suffix)
     bio_name = f"biological-{dim}d{reference_suffix}"
     bio = runs.get(bio_name)
+    depth = lambda rows, b: final(rows, f"{b}_depth_um")
     out = []
     if bio is not None:
-        k = [final(bio, f"{b}_curvature_per_mm") for b in ("proximal", "distal")]
+        d = [depth(bio, b) for b in BODIES]
         out.append(Outcome(bio_name, "both joint surfaces stay convex",
-                           f"curvature proximal {k[0]:.3f}, distal {k[1]:.3f}", min(k) > 0))
-    hinge = runs.get(name("hinge"))
-    if hinge is not None and bio is not None:
-        kd, kb = final(hinge, "distal_curvature_per_mm"), final(bio, "distal_curvature_per_mm")
-        out.append(Outcome(name("hinge"), "distal surface flatter than biological-only, or concave",
-                           f"distal curvature {kd:.3f} against {kb:.3f}", kd < kb))
+                           f"midline depth proximal {d[0]:.2f} um, distal {d[1]:.2f} um", min(d) > 0))
+    hinge = runs.get(kinds["hinge"])
     if hinge is not None:
+        d, k = depth(hinge, "distal"), final(hinge, "distal_curvature_per_mm")
+        out.append(Outcome(kinds["hinge"], "distal surface slightly concave at the midline",
+                           f"distal midline depth {d:.2f} um, curvature {k:.3f} 1/mm", d < 0))
         post = growth_ratio(hinge, "proximal_posterior_mm3")
         ant = growth_ratio(hinge, "proximal_anterior_mm3")
-        out.append(Outcome(name("hinge"), "more proximal growth posteriorly than anteriorly",
+        out.append(Outcome(kinds["hinge"], "more proximal growth posteriorly than anteriorly",
                            f"proximal epiphysis grew x{post:.4f} posterior, x{ant:.4f} anterior", post > ant))
-    ball = runs.get(name("ball_and_socket"))
+    ball = runs.get(kinds["ball_and_socket"])
     if ball is not None:
-        kp = final(ball, "proximal_curvature_per_mm")
-        out.append(Outcome(name("ball_and_socket"), "the flat proximal surface turns concave",
-                           f"proximal curvature {kp:.3f} (initially {initial(ball, 'proximal_curvature_per_mm'):.3f})",
-                           kp < 0))
-    paralysis_runs = [name("paralysis")] + ([f"paralysis-2d-minus60{suffix}"] if dim == 2 else [])
-    for run_name in paralysis_runs:
-        paralysed = runs.get(run_name)
+        d = [depth(ball, b) for b in BODIES]
+        out.append(Outcome(kinds["ball_and_socket"], "the flat proximal surface turns concave",
+                           f"proximal midline depth {d[0]:.2f} um (initially {initial(ball, 'proximal_depth_um'):.2f})",
+                           d[0] < 0))
+        out.append(Outcome(kinds["ball_and_socket"], "the distal head stays convex",
+                           f"distal midline depth {d[1]:.2f} um", d[1] > 0))
+    for key in ("paralysis", "paralysis_minus60"):
+        paralysed = runs.get(kinds.get(key))
         if paralysed is None or bio is None:
             continue
-        k = [final(paralysed, f"{b}_curvature_per_mm") for b in ("proximal", "distal")]
-        kb = [final(bio, f"{b}_curvature_per_mm") for b in ("proximal", "distal")]
-        out.append(Outcome(run_name, "both surfaces flatter than biological-only",
-                           f"curvature proximal {k[0]:.3f}, distal {k[1]:.3f} against {kb[0]:.3f}, {kb[1]:.3f}",
-                           k[0] < kb[0] and k[1] < kb[1]))
+        d = [depth(paralysed, b) for b in BODIES]
+        db = [depth(bio, b) for b in BODIES]
+        out.append(Outcome(kinds[key], "both surfaces flatter than biological-only",
+                           f"midline depth proximal {d[0]:.2f}, distal {d[1]:.2f} um against "
+                           f"{db[0]:.2f}, {db[1]:.2f}", d[0] < db[0] and d[1] < db[1]))
+    return out
+
+
+def _poses(rows: list[dict]) -> list[str]:
+    return [k[len("pose_"):-len("_force_mN")] for k in rows[0] if k.startswith("pose_") and k.endswith("_force_mN")]
+
+
+def _first(rows: list[dict], key: str) -> float | None:
+    return next((float(r[key]) for r in rows[1:] if r.get(key) not in (None, "")), None)
+
+
+def _last(rows: list[dict], key: str) -> float | None:
+    return next((float(r[key]) for r in reversed(rows[1:]) if r.get(key) not in (None, "")), None)
+
+
+def outcome_numbers(runs: dict[str, list[dict]], dim: int, suffix: str = "-share80") -> dict[str, float]:
+    """Every number the paper's findings are judged on, by name: per run, the
+    midline depths (and their change from biological-only growth), the change
+    of midline curvature from biological-only growth, the posterior/anterior
+    growth ratio of the hinge's proximal epiphysis, and per pose the force of
+    the last step (mN) and sigma_h near the contact on the pose's first step
+    (kPa, negative in compression). What the convergence study follows."""
+    kinds = _kinds(dim, suffix)
+    bio = runs.get(f"biological-{dim}d")
+    planes = ["", "_frontal"] if dim == 3 else [""]
+    out = {}
+    if bio is not None:
+        for b in BODIES:
+            for plane in planes:
+                out[f"biological_{b}{plane}_depth_um"] = final(bio, f"{b}{plane}_depth_um")
+            out[f"biological_{b}_curvature_per_mm"] = final(bio, f"{b}_curvature_per_mm")
+    for kind, name in kinds.items():
+        rows = runs.get(name)
+        if rows is None:
+            continue
+        for b in BODIES:
+            for plane in planes:
+                key = f"{b}{plane}_depth_um"
+                out[f"{kind}_{key}"] = final(rows, key)
+                if bio is not None:
+                    out[f"{kind}_{b}{plane}_depth_change_um"] = final(rows, key) - final(bio, key)
+            if bio is not None:
+                out[f"{kind}_{b}_curvature_change_per_mm"] = (final(rows, f"{b}_curvature_per_mm")
+                                                              - final(bio, f"{b}_curvature_per_mm"))
+        if kind == "hinge":
+            out["hinge_posterior_anterior_ratio"] = (growth_ratio(rows, "proximal_posterior_mm3")
+                                                     / growth_ratio(rows, "proximal_anterior_mm3"))
+        for pose in _poses(rows):
+            out[f"{kind}_force_{pose}_mN"] = _last(rows, f"pose_{pose}_force_mN")
+            peak = _first(rows, f"pose_{pose}_peak_contact_MPa")
+            if peak is not None:
+                out[f"{kind}_sigma_contact_{pose}_kPa"] = -1e3 * peak
     return out
 
 

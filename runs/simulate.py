@@ -1,4 +1,4 @@
-"""Grow a joint step by step under a movement pattern (MODEL.md sections 2-4).
+"""Grow a joint step by step under a movement pattern (docs/model.md sections 2-4).
 
     env/run mpirun -n 2 python3 -m runs.simulate hinge-2d [--out out] [--resume]
 
@@ -23,6 +23,7 @@ import argparse
 import csv
 import io
 import json
+import math
 import pathlib
 import shutil
 import sys
@@ -34,26 +35,26 @@ import dolfinx
 import numpy as np
 import ufl
 from mpi4py import MPI
+from scipy.spatial import cKDTree
 
 import models
 from growth.density import DensityParameters, set_density
 from growth.eigenstrain import EigenstrainParameters, GrowthProblem
 from growth.law import GrowthLawParameters, Phase, biological_share, growth_rates
 from growth.realign import approach_distance, body_nodes, move_rigidly, realign
-from growth.remesh import remesh
-from growth.warp import QualityParameters, mean_ratio, warp
+from growth.warp import QualityParameters, mean_ratio, orientation, warp
 from models import Body, Surface
 from models.layout import pose_motion
 from models.tags import PROXIMAL_CONTACT
 from runs import checkpoint, report
 from runs.config import ConfigError, RunConfig, load
 from runs.morphometrics import far_end_centre, rudiment_shape
+from runs.zones import initial_mesh, remesh_run
 from solvers.contact import ActiveSetError, ContactSolver
 from solvers.linear import KrylovError
-from solvers.loading import bring_into_contact
+from solvers.loading import bring_into_contact, facet_vertices
 
 RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
-CURVATURE_HALF_WIDTH = 0.5  # of the initial radius: the window of the midline fit
 
 
 class RunError(RuntimeError):
@@ -62,14 +63,35 @@ class RunError(RuntimeError):
 
 @dataclass
 class Pose:
-    """What one load pose of one step gave."""
+    """What one load pose of one step gave. Peaks are the largest compression
+    -sigma_h (MPa) at the nodes: anywhere, within `near_mm` of the pressed
+    contact facets, and within `near_mm` of the clamped and loaded ends (where
+    the fixed boundary condition concentrates stress, the paper's Fig. 2)."""
 
     sigma_h: np.ndarray  # P1 nodal values, MPa
     force_mN: float
     peak_compression_MPa: float
+    peak_contact_MPa: float
+    peak_support_MPa: float
     contact_area_mm2: float
     active_set_iterations: int
     krylov_iterations: int
+
+
+PEAK_BAND_OF_RADIUS = 0.25  # near_mm of Pose, in rudiment radii
+
+
+def _peak_near(sigma_h, points: np.ndarray, near_mm: float) -> float:
+    """Largest compression at the owned nodes within near_mm of any of `points`
+    (the same on every rank), on every rank; 0 where none is near."""
+    comm = sigma_h.function_space.mesh.comm
+    owned = sigma_h.function_space.dofmap.index_map.size_local
+    if len(points) == 0:
+        return 0.0
+    x = sigma_h.function_space.tabulate_dof_coordinates()[:owned, : points.shape[1]]
+    distance, _ = cKDTree(points).query(x, distance_upper_bound=near_mm)
+    near = sigma_h.x.array[:owned][np.isfinite(distance)]
+    return -comm.allreduce(float(near.min(initial=0.0)), op=MPI.MIN)
 
 
 def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) -> Pose:
@@ -102,8 +124,13 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
         sigma = result.sigma_h.x.array.copy()
         owned = result.sigma_h.function_space.dofmap.index_map.size_local
         peak = -mesh.comm.allreduce(float(sigma[:owned].min(initial=0.0)), op=MPI.MIN)
-        return Pose(sigma, 1e3 * float(np.linalg.norm(result.contact_force)), peak, result.contact_area_mm2,
-                    result.active_set_iterations, int(sum(result.krylov_iterations)))
+        near_mm = PEAK_BAND_OF_RADIUS * config.joint.rudiment.radius_mm
+        pressed = np.concatenate(mesh.comm.allgather(solver.pairs.centre[result.pressure_mpa > 0]))
+        ends = facet_vertices(mesh, jm.facet_tags, (Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED))
+        ends = ends.reshape(-1, mesh.geometry.dim)
+        return Pose(sigma, 1e3 * float(np.linalg.norm(result.contact_force)), peak,
+                    _peak_near(result.sigma_h, pressed, near_mm), _peak_near(result.sigma_h, ends, near_mm),
+                    result.contact_area_mm2, result.active_set_iterations, int(sum(result.krylov_iterations)))
     finally:
         mesh.geometry.x[:] = x0
 
@@ -159,31 +186,54 @@ def calibrated_weight(cd, sigmas, phase: Phase, cell_tags, share: float) -> floa
     return B * (1 - share) / (share * M)
 
 
-def shape_columns(jm: models.JointMesh, frames0, radius0: float) -> dict:
-    row = {}
+def shape_columns(jm: models.JointMesh, frames0, radius0: float) -> tuple[dict, list[dict]]:
+    """The metrics of the joint's shape, and its articular profiles as CSV rows."""
+    row, profile_rows = {}, []
     for body in RUDIMENTS:
         apex, axis, length = current_frame(jm, body, frames0[body])
         frame = models.Frame(apex, axis, length, frames0[body].radius_mm, frames0[body].shape)
-        shape = rudiment_shape(jm.mesh, jm.cell_tags, jm.facet_tags, body, frame, CURVATURE_HALF_WIDTH * radius0)
+        shape = rudiment_shape(jm.mesh, jm.cell_tags, jm.facet_tags, body, frame, radius0)
         name = body.name.lower()
         row.update({f"{name}_volume_mm3": shape.volume_mm3, f"{name}_length_mm": shape.length_mm,
-                    f"{name}_width_mm": shape.width_mm, f"{name}_curvature_per_mm": shape.curvature_per_mm,
-                    f"{name}_posterior_mm3": shape.posterior_epiphysis_mm3,
+                    f"{name}_width_mm": shape.width_mm, f"{name}_posterior_mm3": shape.posterior_epiphysis_mm3,
                     f"{name}_anterior_mm3": shape.anterior_epiphysis_mm3})
-    return row
+        for plane, profile in shape.profiles.items():
+            prefix = name if plane == "sagittal" else f"{name}_{plane}"
+            row.update({f"{prefix}_curvature_per_mm": profile.midline_curvature_per_mm,
+                        f"{prefix}_depth_um": profile.midline_depth_um,
+                        # To the picometre: a fit of an exact arc leaves a residual of round-off,
+                        # whose last digits would follow the memory layout, not the shape.
+                        f"{prefix}_fit_residual_um": round(profile.midline_residual_um, 6),
+                        f"{prefix}_fit_width_mm": profile.midline_fit_width_mm})
+            profile_rows += profile.rows(body=name, plane=plane)
+    return row, profile_rows
+
+
+def write_profiles(path: pathlib.Path, rows: list[dict]) -> None:
+    """One CSV of the articular profiles of one (sub-)step, for plotting."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in row.items()})
+    checkpoint.write_text_atomically(path, buffer.getvalue())
 
 
 def columns(config: RunConfig) -> list[str]:
     poses = [p for p in config.poses]
-    cols = ["step", "phase"]
+    cols = ["step", "substep", "time_steps", "phase"]
     for p in poses:
-        cols += [f"pose_{p}_force_mN", f"pose_{p}_peak_compression_MPa", f"pose_{p}_contact_area_mm2",
+        cols += [f"pose_{p}_force_mN", f"pose_{p}_peak_compression_MPa", f"pose_{p}_peak_contact_MPa",
+                 f"pose_{p}_peak_support_MPa", f"pose_{p}_contact_area_mm2",
                  f"pose_{p}_active_set_iterations", f"pose_{p}_krylov_iterations"]
     for b in RUDIMENTS:
         n = b.name.lower()
-        cols += [f"{n}_volume_mm3", f"{n}_length_mm", f"{n}_width_mm", f"{n}_curvature_per_mm",
-                 f"{n}_posterior_mm3", f"{n}_anterior_mm3", f"{n}_biological_share"]
-    return cols + ["weight_per_MPa", "min_quality", "remeshed", "contact_s", "growth_s", "remesh_s", "output_s", "wall_s"]
+        cols += [f"{n}_volume_mm3", f"{n}_length_mm", f"{n}_width_mm", f"{n}_posterior_mm3",
+                 f"{n}_anterior_mm3", f"{n}_biological_share"]
+        for prefix in [n] + ([f"{n}_frontal"] if config.joint.dim == 3 else []):
+            cols += [f"{prefix}_curvature_per_mm", f"{prefix}_depth_um", f"{prefix}_fit_residual_um",
+                     f"{prefix}_fit_width_mm"]
+    return cols + ["weight_per_MPa", "max_strain_increment", "min_quality", "remeshed", "contact_s", "growth_s", "remesh_s", "output_s", "wall_s"]
 
 
 def write_metrics(path: pathlib.Path, cols: list[str], rows: list[dict]) -> None:
@@ -212,6 +262,20 @@ def versions() -> dict:
             "petsc4py": petsc4py.__version__, "gmsh": gmsh.__version__, "mpi_ranks": MPI.COMM_WORLD.size}
 
 
+def _progress(step: int, substep: int, n: int) -> int:
+    """Sub-steps done once sub-step `substep` of step `step` is (0 at the start)."""
+    return (step - 1) * n + substep if step > 0 else 0
+
+
+def _row_progress(row: dict, n: int) -> int:
+    return _progress(int(row["step"]), int(row.get("substep") or n), n)
+
+
+def _mesh_name(folder: str, step: int, substep: int, n: int) -> str:
+    """step-NNNN at the end of a step (as with one sub-step a step), else step-NNNN.K."""
+    return f"{folder}/step-{step:04d}" + ("" if substep == n else f".{substep}")
+
+
 def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: int | None = None,
         comm: MPI.Comm = MPI.COMM_WORLD) -> list[dict]:
     """Run (or resume) `config` into the folder `out`; returns the metrics rows."""
@@ -227,47 +291,59 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
     text = config.source.read_text() if config.source else json.dumps(config.name)
     if config.source and config.joint.mesh != load(config.source).joint.mesh:
         text += f"\n# run with the mesh overridden: {config.joint.mesh}\n"
+    if config.source and config.growth != load(config.source).growth:
+        text += f"\n# run with the growth overridden: {config.growth}\n"
     if state is not None and (out / "config.toml").read_text() != text:
         raise RunError(f"{out}/config.toml differs from {config.source}: a resumed run must use its own configuration")
     if comm.rank == 0:
         (out / "checkpoint").mkdir(parents=True, exist_ok=True)
         (out / "fields").mkdir(exist_ok=True)
+        (out / "profiles").mkdir(exist_ok=True)
     comm.barrier()
 
     frames0 = models.layout(config.joint)
     radius0 = config.joint.rudiment.radius_mm
     rest_direction = -frames0[Body.DISTAL].axis
+    n = config.growth.substeps
     cols = columns(config)
     if state is None:
-        jm = models.create_mesh(config.joint, comm)
+        jm = initial_mesh(config, comm)
         rest_approach = approach_distance(jm.mesh, jm.facet_tags, rest_direction)
         checkpoint.save(jm, out / "checkpoint" / "step-0000.msh")
-        rows = [{"step": 0, "phase": "initial", **shape_columns(jm, frames0, radius0)}]
+        shape, profiles = shape_columns(jm, frames0, radius0)
+        rows = [{"step": 0, "substep": 0, "time_steps": 0.0, "phase": "initial", **shape}]
         if comm.rank == 0:
+            write_profiles(out / "profiles" / "step-0000.csv", profiles)
             checkpoint.write_text_atomically(out / "config.toml", text)
             checkpoint.write_text_atomically(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
             write_metrics(metrics_path, cols, rows)
-        state = {"completed_steps": 0, "rest_approach_mm": rest_approach, "mesh": "checkpoint/step-0000.msh"}
+        state = {"completed_steps": 0, "completed_substeps": 0, "rest_approach_mm": rest_approach,
+                 "mesh": "checkpoint/step-0000.msh"}
         checkpoint.write_state(state_path, state, comm)
-    # Rows past the last completed step were written by a run stopped before
+    # Rows past the last completed sub-step were written by a run stopped before
     # its state: they are recomputed.
-    rows = [r for r in read_metrics(metrics_path) if int(r["step"]) <= state["completed_steps"]]
+    done = state["completed_steps"] * n + state.get("completed_substeps", 0)
+    rows = [r for r in read_metrics(metrics_path) if _row_progress(r, n) <= done]
 
     density = DensityParameters(profile=config.growth.density, xi_one_at=config.growth.xi_one_at)
     eigen = EigenstrainParameters()
     quality = QualityParameters()
     last = config.steps if stop_after is None else min(config.steps, stop_after)
-    for step in range(state["completed_steps"] + 1, last + 1):
+    for index in range(done + 1, _progress(last, n, n) + 1):
+        step, substep = (index - 1) // n + 1, (index - 1) % n + 1
         started = time.perf_counter()
         jm = checkpoint.load(config.joint, out / state["mesh"], comm)
         phase = config.phase_of_step(step)
-        row = {"step": step, "phase": phase.kind}
+        where = f"{config.name} step {step}" + (f" sub-step {substep}/{n}" if n > 1 else "")
+        row = {"step": step, "substep": substep, "time_steps": step - 1 + substep / n, "phase": phase.kind}
 
         poses = {}
         for name in phase.poses:
-            poses[name] = load_pose(jm, config, name, label=f"{config.name} step {step} pose {name}")
+            poses[name] = load_pose(jm, config, name, label=f"{where} pose {name}")
             p = poses[name]
             row.update({f"pose_{name}_force_mN": p.force_mN, f"pose_{name}_peak_compression_MPa": p.peak_compression_MPa,
+                        f"pose_{name}_peak_contact_MPa": p.peak_contact_MPa,
+                        f"pose_{name}_peak_support_MPa": p.peak_support_MPa,
                         f"pose_{name}_contact_area_mm2": p.contact_area_mm2,
                         f"pose_{name}_active_set_iterations": p.active_set_iterations,
                         f"pose_{name}_krylov_iterations": p.krylov_iterations})
@@ -287,9 +363,17 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
         if sigmas and config.growth.biological_share is not None and "weight_per_MPa" not in state:
             state["weight_per_MPa"] = calibrated_weight(cd, sigmas, kind, jm.cell_tags,
                                                         config.growth.biological_share)
-        law = GrowthLawParameters(weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa))
+        law = GrowthLawParameters(weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa),
+                                  dt_steps=1.0 / n)
         row["weight_per_MPa"] = law.weight_per_MPa
         rates = growth_rates(cd, sigmas, kind, law)
+        increment = largest_increment(rates.strain, jm.cell_tags)
+        row["max_strain_increment"] = increment
+        if increment > config.growth.max_strain_increment:
+            needed = math.ceil(n * increment / config.growth.max_strain_increment)
+            raise RunError(f"{where}: the largest nodal growth-strain increment is {increment:.3g}, above "
+                           f"growth.max_strain_increment = {config.growth.max_strain_increment}; "
+                           f"growth.substeps = {needed} (now {n}) would keep it under the bound")
         for body in RUDIMENTS:
             row[f"{body.name.lower()}_biological_share"] = biological_share(rates, jm.cell_tags, int(body))
         fields = {f"sigma_h_{name}_MPa": p.sigma_h for name, p in poses.items()}
@@ -298,7 +382,7 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
         fields.update(Cd_per_step=cd.x.array, growth_rate_biological=rates.biological.x.array,
                       growth_rate_mechanical=rates.mechanical.x.array, growth_strain=rates.strain.x.array)
         output_started = time.perf_counter()
-        write_fields(out / "fields" / f"step-{step:04d}", jm.mesh, fields, W, step)
+        write_fields(out / (_mesh_name("fields", step, substep, n)), jm.mesh, fields, W, step)
         output_s = time.perf_counter() - output_started
 
         growth_started = time.perf_counter()
@@ -306,24 +390,36 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
         try:
             u = problem.solve()
         except KrylovError as error:
-            raise RunError(f"{config.name} step {step}: growth solve: {error}") from error
+            raise RunError(f"{where}: growth solve: {error}") from error
         finally:
             problem.destroy()
         reference = jm.mesh.geometry.x.copy()
+        reference_orientation = orientation(jm.mesh)
         warp(jm.mesh, u)
         realign(jm.mesh, jm.cell_tags, jm.facet_tags, reference, rest_direction, state["rest_approach_mm"])
-        worst = comm.allreduce(float(mean_ratio(jm.mesh).min(initial=1.0)), op=MPI.MIN)
+        quality_now = mean_ratio(jm.mesh, reference_orientation)
+        worst = comm.allreduce(float(quality_now.min(initial=1.0)), op=MPI.MIN)
+        if worst <= 0:
+            inverted = comm.allreduce(int(np.count_nonzero(quality_now <= 0)), op=MPI.SUM)
+            raise RunError(f"{where}: the growth inverted {inverted} cells (largest growth-strain "
+                           f"increment {increment:.3g}): raise growth.substeps (now {n})")
         growth_s = time.perf_counter() - growth_started
 
         remesh_started = time.perf_counter()
         remeshed = worst < quality.remesh_below
         if remeshed:
-            jm = remesh(jm)
+            try:
+                jm = remesh_run(jm, config)
+            except Exception as error:
+                raise RunError(f"{where}: remesh failed (worst mean ratio {worst:.3g}): {error}") from error
         remesh_s = time.perf_counter() - remesh_started
 
         output_started = time.perf_counter()
-        row.update(shape_columns(jm, frames0, radius0))
-        mesh_name = f"checkpoint/step-{step:04d}.msh"
+        shape, profiles = shape_columns(jm, frames0, radius0)
+        row.update(shape)
+        if comm.rank == 0:
+            write_profiles(out / (_mesh_name("profiles", step, substep, n) + ".csv"), profiles)
+        mesh_name = _mesh_name("checkpoint", step, substep, n) + ".msh"
         checkpoint.save(jm, out / mesh_name)
         row.update(min_quality=worst, remeshed=int(remeshed), contact_s=contact_done - started,
                    growth_s=growth_s, remesh_s=remesh_s,
@@ -332,18 +428,28 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
         rows.append(row)
         if comm.rank == 0:
             write_metrics(metrics_path, cols, rows)
-        # Written last: a step counts as done only once all of it is on disk.
-        state = dict(state, completed_steps=step, mesh=mesh_name)
+        # Written last: a sub-step counts as done only once all of it is on disk.
+        state = dict(state, completed_steps=step if substep == n else step - 1,
+                     completed_substeps=0 if substep == n else substep, mesh=mesh_name)
         checkpoint.write_state(state_path, state, comm)
         if comm.rank == 0:
-            forces = ", ".join(f"{n} {p.force_mN:.3f} mN" for n, p in poses.items()) or "no load"
-            print(f"[{config.name}] step {step}/{config.steps} {phase.kind}: {forces}; "
+            forces = ", ".join(f"{n_} {p.force_mN:.3f} mN" for n_, p in poses.items()) or "no load"
+            print(f"[{where}] {phase.kind}: {forces}; "
                   f"biological share {row['proximal_biological_share']:.3f}/{row['distal_biological_share']:.3f}; "
                   f"curvature {row['proximal_curvature_per_mm']:.3f}/{row['distal_curvature_per_mm']:.3f} 1/mm; "
                   f"{row['wall_s']:.1f} s", flush=True)
     if state["completed_steps"] == config.steps:
         report.write(out, config, comm)
     return read_metrics(metrics_path)
+
+
+def largest_increment(strain: dolfinx.fem.Function, cell_tags) -> float:
+    """max |eps_g| over the rudiments' nodes, on every rank."""
+    mesh = strain.function_space.mesh
+    dofs = np.unique(np.concatenate([strain.function_space.dofmap.list[cell_tags.find(int(b))].ravel()
+                                     for b in RUDIMENTS]))
+    local = float(np.abs(strain.x.array[dofs]).max(initial=0.0))
+    return mesh.comm.allreduce(local, op=MPI.MAX)
 
 
 def with_mesh_level(config: RunConfig, level: str) -> RunConfig:

@@ -1,4 +1,4 @@
-"""Loading of a joint (MODEL.md section 2): pose, rigid approach to first touch,
+"""Loading of a joint (docs/model.md section 2): pose, rigid approach to first touch,
 then the applied displacement of the distal rudiment's loaded end.
 
 Moving a body moves its mesh nodes; the bodies share no nodes, so the rest of
@@ -78,8 +78,8 @@ def facet_vertices(mesh, facet_tags, tag):
     return np.concatenate(mesh.comm.allgather(local))
 
 
-def _ray_hits(points, facets, d):
-    """Signed distances t with points + t d on a facet, for every (point, facet) hit."""
+def ray_hits(points, facets, d):
+    """Every (point, facet) hit of the rays points + t d: (point indices, signed distances t)."""
     gdim = points.shape[1]
     # Coordinates in the plane normal to d: a ray hits a facet iff its foot lies in the facet's shadow.
     basis = np.linalg.svd(d[None, :])[2][1:]
@@ -89,7 +89,7 @@ def _ray_hits(points, facets, d):
     candidates = cKDTree(centre).query_ball_point(p2, reach)
     lengths = np.array([len(c) for c in candidates])
     if lengths.sum() == 0:
-        return np.zeros(0)
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
     pi = np.repeat(np.arange(len(points)), lengths)
     fi = np.concatenate([np.asarray(c, dtype=np.int64) for c in candidates])
     v = f2[fi]
@@ -106,7 +106,7 @@ def _ray_hits(points, facets, d):
         bary = np.column_stack([1 - s.sum(axis=1), s])
     inside = (bary >= -1e-10).all(axis=1)
     hit = np.einsum("pv,pvd->pd", bary[inside], facets[fi[inside]])
-    return (hit - points[pi[inside]]) @ d
+    return pi[inside], (hit - points[pi[inside]]) @ d
 
 
 def touch_distance(mesh, facet_tags, moving_tag, fixed_tag, direction):
@@ -118,8 +118,8 @@ def touch_distance(mesh, facet_tags, moving_tag, fixed_tag, direction):
     fixed = facet_vertices(mesh, facet_tags, fixed_tag)
     # A first touch is at a vertex of one surface on a facet of the other (up to mesh-size
     # error at edge-edge touches), so cast rays both ways.
-    forward = _ray_hits(np.unique(moving.reshape(-1, d.size), axis=0), fixed, d)
-    backward = _ray_hits(np.unique(fixed.reshape(-1, d.size), axis=0), moving, -d)
+    _, forward = ray_hits(np.unique(moving.reshape(-1, d.size), axis=0), fixed, d)
+    _, backward = ray_hits(np.unique(fixed.reshape(-1, d.size), axis=0), moving, -d)
     t = np.concatenate([forward, backward])
     if t.size == 0:
         raise ValueError(f"surface {moving_tag} moving along {d} never meets surface {fixed_tag}")

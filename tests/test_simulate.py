@@ -1,5 +1,6 @@
 """The growth simulation end to end on fast 2D cases: outcomes, resume, errors."""
 
+import dataclasses
 import functools
 import pathlib
 
@@ -178,3 +179,53 @@ def test_a_failed_linear_solve_stops_the_run_naming_where_and_the_residual(comm,
         where = r"capped step 1: growth solve: "
     with pytest.raises(RunError, match=where + r".*DIVERGED_MAX_IT after 2 iterations.*residual \d"):
         run(_one_static_step("capped"), shared_tmp_path / f"capped-{solve}", comm=comm)
+
+
+def test_substeps_of_biological_growth_add_up_to_the_step(comm, shared_tmp_path):
+    """Biological growth is stress-free up to the nonuniformity of Cd: two half
+    sub-steps grow the rudiments as one whole step, to the second order of the
+    strain (1.1 % a step: volumes within 1e-3)."""
+    whole = run(configuration(phases=[{"kind": "biological", "steps": 2}]), shared_tmp_path / "n1", comm=comm)
+    halves = configuration(phases=[{"kind": "biological", "steps": 2}])
+    halves = dataclasses.replace(halves, growth=dataclasses.replace(halves.growth, substeps=2))
+    split = run(halves, shared_tmp_path / "n2", comm=comm)
+    assert [(int(r["step"]), int(r["substep"])) for r in split] == [(0, 0), (1, 1), (1, 2), (2, 1), (2, 2)]
+    assert [float(r["time_steps"]) for r in split] == [0.0, 0.5, 1.0, 1.5, 2.0]
+    for body in ("proximal", "distal"):
+        v1, v2 = float(whole[-1][f"{body}_volume_mm3"]), float(split[-1][f"{body}_volume_mm3"])
+        v0 = float(whole[0][f"{body}_volume_mm3"])
+        assert v2 / v0 - 1 == pytest.approx(v1 / v0 - 1, rel=1e-2)
+        assert abs(v2 - v1) / v0 < 1e-3
+        # Each half grows by about half the strain of a whole step.
+        assert float(split[1]["max_strain_increment"]) == pytest.approx(
+            float(whole[1]["max_strain_increment"]) / 2, rel=1e-2)
+
+
+def test_resume_inside_a_step_equals_an_uninterrupted_run(comm, shared_tmp_path):
+    """A run stopped after the first of two sub-steps of step 2 resumes there."""
+    import json
+
+    config = configuration(phases=[{"kind": "biological", "steps": 2}])
+    config = dataclasses.replace(config, growth=dataclasses.replace(config.growth, substeps=2))
+    out = shared_tmp_path / "mid-step"
+    whole = run(config, out, comm=comm)
+    comm.barrier()
+    if comm.rank == 0:
+        state = json.loads((out / "state.json").read_text())
+        assert state["mesh"] == "checkpoint/step-0002.msh" and (out / "checkpoint" / "step-0002.1.msh").is_file()
+        state.update(completed_steps=1, completed_substeps=1, mesh="checkpoint/step-0002.1.msh")
+        (out / "state.json").write_text(json.dumps(state))
+    comm.barrier()
+    assert numbers(run(config, out, resume=True, comm=comm)) == numbers(whole)
+
+
+def test_a_too_large_growth_increment_stops_the_run_naming_the_substeps(comm, shared_tmp_path):
+    """The bound below the static step's largest increment: the run stops before it
+    grows, naming the step, the increment and the substeps that would keep it under."""
+    config = _one_static_step("bounded")
+    config = dataclasses.replace(config, growth=dataclasses.replace(config.growth, max_strain_increment=0.004))
+    with pytest.raises(RunError, match=r"bounded step 1: the largest nodal growth-strain increment is "
+                                       r"0\.0\d+, above growth\.max_strain_increment = 0\.004; "
+                                       r"growth\.substeps = [3-9] \(now 1\)"):
+        run(config, shared_tmp_path / "bounded", comm=comm)
+    assert not (shared_tmp_path / "bounded" / "checkpoint" / "step-0001.msh").exists()

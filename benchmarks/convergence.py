@@ -25,7 +25,6 @@ import dataclasses
 import json
 import math
 import pathlib
-import time
 
 from mpi4py import MPI
 
@@ -52,10 +51,9 @@ class Case:
 
 
 def configured(name: str, case: Case) -> run_config.RunConfig:
-    """The shipped run at `case`. The guard on the growth-strain increment is
-    lifted to its range's end: the study measures what the increment does."""
+    """The shipped run at `case`, its guard on the growth-strain increment included."""
     config = run_config.load(name)
-    growth = dataclasses.replace(config.growth, substeps=case.substeps, max_strain_increment=1.0)
+    growth = dataclasses.replace(config.growth, substeps=case.substeps)
     return dataclasses.replace(config, joint=config.joint.replace(mesh=case.mesh), growth=growth)
 
 
@@ -74,9 +72,9 @@ def run_case(case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm) -> dict:
     rows, seconds = {}, {}
     for name in RUNS[dim]:
         folder = out / case.name / name
-        started = time.perf_counter()
         rows[name] = run(configured(name, case), folder, resume=True, comm=comm)
-        seconds[name] = time.perf_counter() - started
+        # From the run's own record, so that a resumed study reports what the steps took.
+        seconds[name] = sum(float(r["wall_s"]) for r in rows[name][1:])
         if comm.rank == 0:
             print(f"[convergence] {case.name} {name}: {seconds[name]:.0f} s", flush=True)
     numbers = outcome_numbers(rows, dim)

@@ -4,10 +4,13 @@
 
 Each configuration runs from scratch into a temporary folder; the JSON in
 benchmarks/results/simulation-<name>-<ranks>ranks.json holds the wall time of the
-run and, per step, the seconds in contact solves, growth solve (with warp and
-realignment), remesh and output, with their totals.
+run and, per (sub-)step, the seconds in contact solves, growth solve (with warp
+and realignment), remesh and output, with their totals, their shares of the
+run, and the mean time of one pose's contact solve. `--steps N` stops after N
+of the paper's steps (a part of a long 3D run; the JSON says how many ran).
 """
 
+import argparse
 import json
 import pathlib
 import shutil
@@ -23,34 +26,47 @@ from runs.simulate import run
 PARTS = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
 
-def benchmark(name: str, comm: MPI.Comm) -> dict:
+def benchmark(name: str, comm: MPI.Comm, steps: int | None = None) -> dict:
     config = load(name)
     folder = pathlib.Path(tempfile.mkdtemp(prefix=f"bench-{name}-")) if comm.rank == 0 else None
     folder = pathlib.Path(comm.bcast(str(folder) if folder else None, root=0))
     comm.barrier()
     started = time.perf_counter()
-    rows = run(config, folder / name, comm=comm)
+    rows = run(config, folder / name, stop_after=steps, comm=comm)
     total = time.perf_counter() - started
-    steps = [{"step": int(r["step"]), "phase": r["phase"], **{p: float(r[p]) for p in PARTS}} for r in rows[1:]]
+    per_step = [{"step": int(r["step"]), "substep": int(r["substep"]), "phase": r["phase"],
+                 "poses": sum(1 for k, v in r.items() if k.endswith("_force_mN") and v != ""),
+                 **{p: float(r[p]) for p in PARTS}} for r in rows[1:]]
     if comm.rank == 0:
         shutil.rmtree(folder)
-    return {"config": name, "ranks": comm.size, "steps": len(steps), "total_s": total,
-            "totals": {p: sum(s[p] for s in steps) for p in PARTS}, "per_step": steps}
+    totals = {p: sum(s[p] for s in per_step) for p in PARTS}
+    poses = sum(s["poses"] for s in per_step)
+    return {"config": name, "ranks": comm.size, "mesh": str(config.joint.mesh), "substeps": config.growth.substeps,
+            "steps_run": per_step[-1]["step"] if per_step else 0, "steps": config.steps, "total_s": total,
+            "totals": totals, "shares": {p: totals[p] / totals["wall_s"] for p in PARTS if p != "wall_s"},
+            "poses_solved": poses, "contact_s_per_pose": totals["contact_s"] / poses if poses else None,
+            "per_step": per_step}
 
 
-def main(names: list[str]) -> None:
+def main(argv: list[str]) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("names", nargs="*", default=["hinge-2d"])
+    parser.add_argument("--steps", type=int, default=None, help="stop after this many of the paper's steps")
+    args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     out = pathlib.Path(__file__).parent / "results"
-    for name in names or ["hinge-2d"]:
-        result = benchmark(name, comm)
+    for name in args.names:
+        result = benchmark(name, comm, args.steps)
         if comm.rank == 0:
             out.mkdir(exist_ok=True)
-            path = out / f"simulation-{name}-{comm.size}ranks.json"
+            part = "" if args.steps is None else f"-{args.steps}steps"
+            path = out / f"simulation-{name}-{comm.size}ranks{part}.json"
             path.write_text(json.dumps(result, indent=2) + "\n")
             t = result["totals"]
-            print(f"{name} on {comm.size} ranks: {result['total_s']:.1f} s for {result['steps']} steps "
-                  f"(contact {t['contact_s']:.1f}, growth {t['growth_s']:.1f}, remesh {t['remesh_s']:.1f}, "
-                  f"output {t['output_s']:.1f}) -> {path}", flush=True)
+            print(f"{name} on {comm.size} ranks: {result['total_s']:.1f} s for {result['steps_run']} of "
+                  f"{result['steps']} steps (contact {t['contact_s']:.1f}, growth {t['growth_s']:.1f}, "
+                  f"remesh {t['remesh_s']:.1f}, output {t['output_s']:.1f}; "
+                  f"{result['contact_s_per_pose']:.2f} s a pose) -> {path}", flush=True)
 
 
 if __name__ == "__main__":

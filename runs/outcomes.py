@@ -22,7 +22,12 @@ class Outcome:
     run: str
     statement: str  # the paper's, as a claim about the numbers
     measured: str  # the numbers it was judged on
-    holds: bool
+    margin: float  # how far into "holds" the numbers are (negative: does not hold), in `unit`
+    unit: str  # "um" for depths, "1" for ratios
+
+    @property
+    def holds(self) -> bool:
+        return self.margin > 0
 
 
 def final(rows: list[dict], key: str) -> float:
@@ -66,24 +71,24 @@ def assess(runs: dict[str, list[dict]], dim: int, suffix: str = "", reference_su
     if bio is not None:
         d = [depth(bio, b) for b in BODIES]
         out.append(Outcome(bio_name, "both joint surfaces stay convex",
-                           f"midline depth proximal {d[0]:.2f} um, distal {d[1]:.2f} um", min(d) > 0))
+                           f"midline depth proximal {d[0]:.2f} um, distal {d[1]:.2f} um", min(d), "um"))
     hinge = runs.get(kinds["hinge"])
     if hinge is not None:
         d, k = depth(hinge, "distal"), final(hinge, "distal_curvature_per_mm")
         out.append(Outcome(kinds["hinge"], "distal surface slightly concave at the midline",
-                           f"distal midline depth {d:.2f} um, curvature {k:.3f} 1/mm", d < 0))
+                           f"distal midline depth {d:.2f} um, curvature {k:.3f} 1/mm", -d, "um"))
         post = growth_ratio(hinge, "proximal_posterior_mm3")
         ant = growth_ratio(hinge, "proximal_anterior_mm3")
         out.append(Outcome(kinds["hinge"], "more proximal growth posteriorly than anteriorly",
-                           f"proximal epiphysis grew x{post:.4f} posterior, x{ant:.4f} anterior", post > ant))
+                           f"proximal epiphysis grew x{post:.4f} posterior, x{ant:.4f} anterior", post / ant - 1, "1"))
     ball = runs.get(kinds["ball_and_socket"])
     if ball is not None:
         d = [depth(ball, b) for b in BODIES]
         out.append(Outcome(kinds["ball_and_socket"], "the flat proximal surface turns concave",
                            f"proximal midline depth {d[0]:.2f} um (initially {initial(ball, 'proximal_depth_um'):.2f})",
-                           d[0] < 0))
+                           -d[0], "um"))
         out.append(Outcome(kinds["ball_and_socket"], "the distal head stays convex",
-                           f"distal midline depth {d[1]:.2f} um", d[1] > 0))
+                           f"distal midline depth {d[1]:.2f} um", d[1], "um"))
     for key in ("paralysis", "paralysis_minus60"):
         paralysed = runs.get(kinds.get(key))
         if paralysed is None or bio is None:
@@ -92,7 +97,7 @@ def assess(runs: dict[str, list[dict]], dim: int, suffix: str = "", reference_su
         db = [depth(bio, b) for b in BODIES]
         out.append(Outcome(kinds[key], "both surfaces flatter than biological-only",
                            f"midline depth proximal {d[0]:.2f}, distal {d[1]:.2f} um against "
-                           f"{db[0]:.2f}, {db[1]:.2f}", d[0] < db[0] and d[1] < db[1]))
+                           f"{db[0]:.2f}, {db[1]:.2f}", min(db[0] - d[0], db[1] - d[1]), "um"))
     return out
 
 

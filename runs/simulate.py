@@ -147,8 +147,9 @@ def current_frame(jm: models.JointMesh, body: Body, frame0: models.Frame) -> tup
     return far - length * axis, axis, length
 
 
-def write_fields(path: pathlib.Path, mesh, fields: dict[str, np.ndarray], W, step: int) -> None:
-    """The step's nodal fields, atomically, as one XDMF file per step folder."""
+def write_fields(path: pathlib.Path, mesh, fields: dict[str, np.ndarray], W, time_steps: float) -> None:
+    """The (sub-)step's nodal fields, atomically, as one XDMF file per step folder,
+    stamped with the growth time in steps."""
     def write(tmp: pathlib.Path):
         if mesh.comm.rank == 0:
             tmp.mkdir(parents=True)
@@ -158,7 +159,7 @@ def write_fields(path: pathlib.Path, mesh, fields: dict[str, np.ndarray], W, ste
             for name, values in fields.items():
                 f = dolfinx.fem.Function(W, name=name)
                 f.x.array[:] = values
-                xdmf.write_function(f, float(step))
+                xdmf.write_function(f, float(time_steps))
         mesh.comm.barrier()
 
     tmp = path.with_name(f".{path.name}.partial")
@@ -382,7 +383,7 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
         fields.update(Cd_per_step=cd.x.array, growth_rate_biological=rates.biological.x.array,
                       growth_rate_mechanical=rates.mechanical.x.array, growth_strain=rates.strain.x.array)
         output_started = time.perf_counter()
-        write_fields(out / (_mesh_name("fields", step, substep, n)), jm.mesh, fields, W, step)
+        write_fields(out / _mesh_name("fields", step, substep, n), jm.mesh, fields, W, row["time_steps"])
         output_s = time.perf_counter() - output_started
 
         growth_started = time.perf_counter()

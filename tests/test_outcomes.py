@@ -1,9 +1,11 @@
 """The paper's findings on the shipped 2D runs (docs/model.md section 5).
 
-The runs with the paper's biological share (0.8) are judged; the README
-reports the same table. Where a run disagrees with the paper the test is a
-strict xfail: it documents the disagreement, and fails once the model
-starts to agree, so that the README gets updated.
+The runs with the paper's biological share (0.8) are judged, at the shipped
+mesh and growth sub-steps, which docs/convergence.md shows converged for
+these verdicts; docs/results.md reports the same table. Where a run
+disagrees with the paper the test is a strict xfail: it documents the
+disagreement, and fails once the model starts to agree, so that the docs
+get updated.
 """
 
 import pytest
@@ -24,13 +26,19 @@ pytestmark = pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="2D runs judged 
 def outcomes(tmp_path_factory):
     folder = tmp_path_factory.mktemp("paper-2d")
     rows = {name: run(run_config.load(name), folder / name, comm=MPI.COMM_SELF) for name in RUNS}
-    assert all(len(r) == 11 for r in rows.values())
+    steps = {name: run_config.load(name).steps * run_config.load(name).growth.substeps for name in RUNS}
+    assert all(len(r) == steps[name] + 1 for name, r in rows.items())
     return {(o.run, o.statement): o for o in assess(rows, dim=2, suffix="-share80")}
+
+
+# A verdict counts only with a margin past what the mesh and the sub-step move
+# it by (docs/convergence.md: 0.5 um for a depth; a ratio to 0.005).
+MARGIN = {"um": 0.5, "1": 0.005}
 
 
 def check(outcomes, run_name, statement):
     outcome = outcomes[(run_name, statement)]
-    assert outcome.holds, f"{run_name}: {statement}: {outcome.measured}"
+    assert outcome.margin > MARGIN[outcome.unit], f"{run_name}: {statement}: {outcome.measured}"
 
 
 def test_biological_growth_keeps_surfaces_convex(outcomes):
@@ -45,19 +53,23 @@ def test_paralysis_flattens_both_surfaces(outcomes):
     check(outcomes, "paralysis-2d-share80", "both surfaces flatter than biological-only")
 
 
+def test_ball_and_socket_head_stays_convex(outcomes):
+    check(outcomes, "ball_and_socket-2d-share80", "the distal head stays convex")
+
+
 @pytest.mark.xfail(strict=True, reason="disagrees with the paper: the distal cap, loaded at its apex in "
-                   "every pose, grows more convex (README, Results)")
-def test_hinge_distal_surface_flattens(outcomes):
-    check(outcomes, "hinge-2d-share80", "distal surface flatter than biological-only, or concave")
+                   "every pose, keeps a convex midline (docs/results.md)")
+def test_hinge_distal_surface_slightly_concave(outcomes):
+    check(outcomes, "hinge-2d-share80", "distal surface slightly concave at the midline")
 
 
 @pytest.mark.xfail(strict=True, reason="disagrees with the paper: the plate's centre, compressed most in "
-                   "the neutral pose, grows most and bulges (README, Results)")
+                   "the neutral pose, bulges (docs/results.md)")
 def test_ball_and_socket_plate_turns_concave(outcomes):
     check(outcomes, "ball_and_socket-2d-share80", "the flat proximal surface turns concave")
 
 
 @pytest.mark.xfail(strict=True, reason="disagrees with the paper: at -60 degrees only the distal surface "
-                   "flattens (README, Results)")
+                   "flattens (docs/results.md)")
 def test_paralysis_at_minus_60_flattens_both_surfaces(outcomes):
     check(outcomes, "paralysis-2d-minus60-share80", "both surfaces flatter than biological-only")

@@ -1,5 +1,5 @@
 """A run's picture: the sagittal outline of the joint before and after growth,
-and the midline curvature of each joint surface step by step.
+and the midline depth of each joint surface step by step.
 
     env/run python3 -m runs.report out/hinge-2d
 
@@ -53,13 +53,13 @@ def write(folder: pathlib.Path, config: RunConfig, comm: MPI.Comm = MPI.COMM_WOR
     shape.set_ylabel("z (mm)")
     shape.set_title(f"{config.name}: sagittal section")
     shape.legend(loc="upper right")
-    steps = [int(r["step"]) for r in rows]
+    time = [float(r["time_steps"]) for r in rows]
     for body, style in ((Body.PROXIMAL, "o-"), (Body.DISTAL, "s-")):
         name = body.name.lower()
-        curve.plot(steps, [float(r[f"{name}_curvature_per_mm"]) for r in rows], style, label=name)
+        curve.plot(time, [float(r[f"{name}_depth_um"]) for r in rows], style, ms=3, label=name)
     curve.axhline(0.0, color="k", lw=0.5)
     curve.set_xlabel("growth step")
-    curve.set_ylabel("midline curvature of the joint surface (1/mm), + convex")
+    curve.set_ylabel("midline depth of the joint surface across one radius (um), + convex")
     curve.legend()
     curve.grid(alpha=0.3)
     fig.tight_layout()

@@ -1,7 +1,7 @@
 # The two commands of the README. Both set up what is missing first.
 #   make run   the main job on 2 MPI ranks: the joint meshes and pictures,
 #              then the 3D hinge growth simulation (resumes if stopped)
-#   make test  the test suite, serially and on 2 MPI ranks
+#   make test  the linter (ruff, env/lint), then the test suite, serially and on 2 MPI ranks
 # Other simulations: make simulate CONFIG=paralysis-2d (a name from runs/ or a path).
 # PYTEST_ARGS passes options to pytest, e.g. make test PYTEST_ARGS="-k hertz".
 
@@ -10,7 +10,7 @@ PYTEST_ARGS ?=
 OUT ?= out
 CONFIG ?= hinge-3d
 
-.PHONY: setup run test meshes simulate
+.PHONY: setup run test lint meshes simulate
 
 setup:
 	@env/setup
@@ -23,6 +23,9 @@ simulate: setup
 meshes: setup
 	env/run mpirun -n $(RANKS) python3 -m runs.mesh_gallery --out $(OUT)/meshes
 
-test: setup
+lint:
+	env/lint check .
+
+test: setup lint
 	env/run python3 -m pytest --color=no $(PYTEST_ARGS)
 	env/run mpirun -n $(RANKS) env/mpi-pytest $(PYTEST_ARGS)

@@ -6,13 +6,14 @@ xi = 1 at the articular (joint) end, so that the density is highest at the
 joint as the paper says (docs/model.md section 3, Decision).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 
+import dolfinx
 import numpy as np
 
-import dolfinx
-
-from growth.checks import check, check_choice, check_positive
+from models.validation import check, choice, positive
 
 # Heegaard et al. (1999), coefficients of xi^0 .. xi^3
 CUBIC = (0.14, -0.87, 4.40, -2.66)
@@ -45,9 +46,9 @@ class DensityParameters:
     xi_one_at: str = "articular"
 
     def __post_init__(self):
-        check_positive("k_per_step", self.k_per_step)
-        check_choice("profile", self.profile, tuple(PROFILES))
-        check_choice("xi_one_at", self.xi_one_at, XI_ONE_AT)
+        positive("k_per_step", self.k_per_step)
+        choice("profile", self.profile, tuple(PROFILES))
+        choice("xi_one_at", self.xi_one_at, XI_ONE_AT)
 
 
 def density(xi, params: DensityParameters) -> np.ndarray:
@@ -62,8 +63,8 @@ def axial_coordinate(points, apex, axis, length: float, xi_one_at: str = "articu
     joint; length: apex to far end [mm]. Points beyond either end (the rim of
     a plate, round-off) take the end value, so xi stays in the fitted range.
     """
-    check_positive("length", length)
-    check_choice("xi_one_at", xi_one_at, XI_ONE_AT)
+    positive("length", length)
+    choice("xi_one_at", xi_one_at, XI_ONE_AT)
     # 2D callers may give (x, y); mesh points always carry three coordinates.
     apex, axis = (np.pad(np.asarray(v, float), (0, 3 - len(v))) for v in (apex, axis))
     check("axis", axis, abs(np.linalg.norm(axis) - 1) < 1e-8, "a unit vector")
@@ -71,15 +72,26 @@ def axial_coordinate(points, apex, axis, length: float, xi_one_at: str = "articu
     return 1.0 - s if xi_one_at == "articular" else s
 
 
-def set_density(cd: dolfinx.fem.Function, cell_tags, body: int, apex, axis, length: float,
-                params: DensityParameters) -> None:
+def set_density(
+    cd: dolfinx.fem.Function,
+    cell_tags,
+    body: int,
+    apex,
+    axis,
+    length: float,
+    params: DensityParameters,
+) -> None:
     """Write Cd at the nodes of one rudiment (cells tagged body) into the P1 function cd.
 
     Nodes of other bodies are left as they are: the bodies share no nodes.
     """
     V = cd.function_space
-    check("cd element", V.element.basix_element.degree, V.element.basix_element.degree == 1
-          and V.dofmap.index_map_bs == 1, "a scalar P1 function")
+    check(
+        "cd element",
+        V.element.basix_element.degree,
+        V.element.basix_element.degree == 1 and V.dofmap.index_map_bs == 1,
+        "a scalar P1 function",
+    )
     V.mesh.topology.create_connectivity(cell_tags.dim, cell_tags.dim)
     dofs = dolfinx.fem.locate_dofs_topological(V, cell_tags.dim, cell_tags.find(body))
     xi = axial_coordinate(V.tabulate_dof_coordinates()[dofs], apex, axis, length, params.xi_one_at)

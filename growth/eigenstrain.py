@@ -17,20 +17,22 @@ section thickens with the growth; then sigma = C2 : (eps(u) - eps_g I2) with the
 plane-strain C2, and uniform growth is stress-free as in 3D.
 """
 
-from dataclasses import dataclass
+from __future__ import annotations
 
-import numpy as np
-from mpi4py import MPI
-from petsc4py import PETSc
+from dataclasses import dataclass
 
 import dolfinx
 import dolfinx.fem.petsc
+import numpy as np
 import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
 
-from growth.checks import check
 from models.parameters import CARTILAGE, Material
-from models.tags import Body
+from models.tags import RUDIMENTS
+from models.validation import check, number, whole
 from solvers import linear
+from solvers.elasticity import stress
 
 
 @dataclass(frozen=True)
@@ -48,28 +50,40 @@ class EigenstrainParameters:
     max_iterations: int = 1000
 
     def __post_init__(self):
-        check("degree", self.degree, isinstance(self.degree, int) and self.degree >= 1, "integer >= 1")
-        check("rtol", self.rtol, 0 < self.rtol < 1, "(0, 1)")
-        check("max_iterations", self.max_iterations,
-              isinstance(self.max_iterations, int) and self.max_iterations >= 1, "integer >= 1")
-
-    @property
-    def mu_MPa(self) -> float:
-        return self.material.mu_MPa
-
-    @property
-    def lmbda_MPa(self) -> float:
-        return self.material.lmbda_MPa
+        check("material", self.material, isinstance(self.material, Material), "a models.Material")
+        whole("degree", self.degree, 1)
+        number("rtol", self.rtol, 0.0, 1.0, low_open=True, high_open=True)
+        whole("max_iterations", self.max_iterations, 1)
 
 
-def stress(u, eps_g, params: EigenstrainParameters):
-    """sigma = C : (eps(u) - eps_g I) [MPa], UFL."""
+# The growth solver's defaults; -growth_... options of the user win (solvers/linear.py).
+OPTIONS_PREFIX = "growth_"
+_OPTIONS = {
+    "ksp_type": "cg",
+    "pc_type": "gamg",
+    # The coarsest level keeps the kernel: a shifted factorisation instead of a zero pivot.
+    "mg_coarse_sub_pc_factor_shift_type": "nonzero",
+}
+
+
+def growth_stress(u, eps_g, material: Material):
+    """sigma = C : (eps(u) - eps_g I) [MPa], UFL: the elastic law of solvers/elasticity.py
+    on the strain less the isotropic growth strain."""
     e = ufl.sym(ufl.grad(u)) - eps_g * ufl.Identity(len(u))
-    return 2 * params.mu_MPa * e + params.lmbda_MPa * ufl.tr(e) * ufl.Identity(len(u))
+    return stress(e, material.mu_MPa, material.lmbda_MPa)
 
 
 def rigid_body_modes(V: dolfinx.fem.FunctionSpace, cell_tags, bodies) -> list[dolfinx.fem.Function]:
-    """Orthonormal rigid motions of each body, each supported on that body's nodes."""
+    """Orthonormal rigid motions of each body, each supported on that body's nodes.
+
+    Args:
+        V: the vector displacement space.
+        cell_tags: the body tags.
+        bodies: the tags of the bodies.
+
+    Returns:
+        gdim + rotations functions per body.
+    """
     mesh = V.mesh
     gdim = mesh.geometry.dim
     x = V.tabulate_dof_coordinates()[:, :gdim]
@@ -89,9 +103,11 @@ def rigid_body_modes(V: dolfinx.fem.FunctionSpace, cell_tags, bodies) -> list[do
         if gdim == 2:
             fields.append(np.column_stack([-r[:, 1], r[:, 0]]))
         else:
-            fields += [np.column_stack([-r[:, 1], r[:, 0], zero]),
-                       np.column_stack([zero, -r[:, 2], r[:, 1]]),
-                       np.column_stack([r[:, 2], zero, -r[:, 0]])]
+            fields += [
+                np.column_stack([-r[:, 1], r[:, 0], zero]),
+                np.column_stack([zero, -r[:, 2], r[:, 1]]),
+                np.column_stack([r[:, 2], zero, -r[:, 0]]),
+            ]
         for field in fields:
             m = dolfinx.fem.Function(V)
             m.x.array.reshape(-1, gdim)[dofs] = field
@@ -106,12 +122,20 @@ class GrowthProblem:
     mesh, cell_tags: the joint mesh and its body tags, one tag on every local
     cell, ghosts included (as dolfinx.io.gmshio gives them); eps_g: the growth
     strain, a scalar field (P1 in the simulator), read on the grown bodies
-    only; bodies: the tags of the grown bodies; prefix: PETSc options prefix
-    of the solver, so that it can be tuned from the command line.
+    only; bodies: the tags of the grown bodies; params: the material and the
+    solver's tolerances; prefix: the public PETSc options prefix of the
+    solver, under which it can be tuned from the command line.
     """
 
-    def __init__(self, mesh, cell_tags, eps_g, bodies=(Body.PROXIMAL, Body.DISTAL),
-                 params: EigenstrainParameters = EigenstrainParameters(), prefix="growth_"):
+    def __init__(
+        self,
+        mesh: dolfinx.mesh.Mesh,
+        cell_tags: dolfinx.mesh.MeshTags,
+        eps_g: dolfinx.fem.Function,
+        bodies=RUDIMENTS,
+        params: EigenstrainParameters = EigenstrainParameters(),
+        prefix: str = OPTIONS_PREFIX,
+    ):
         gdim, tdim = mesh.geometry.dim, mesh.topology.dim
         self.V = dolfinx.fem.functionspace(mesh, ("Lagrange", params.degree, (gdim,)))
         self.u = dolfinx.fem.Function(self.V, name="growth_displacement")
@@ -121,11 +145,13 @@ class GrowthProblem:
         dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)(grown)
         u, v = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
         eps = ufl.sym(ufl.grad(v))
-        F = ufl.inner(stress(u, eps_g, params), eps) * dx
+        F = ufl.inner(growth_stress(u, eps_g, params.material), eps) * dx
         a, L = dolfinx.fem.form(ufl.lhs(F)), dolfinx.fem.form(ufl.rhs(F))
 
         # Nodes of the other bodies are held at zero; they must share none with the grown ones.
-        n_cells = mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts
+        n_cells = (
+            mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts
+        )
         tagged = np.unique(cell_tags.indices).size
         check("cells with a body tag", tagged, tagged == n_cells, f"all {n_cells} local cells")
         in_grown = np.isin(np.arange(n_cells), np.concatenate([cell_tags.find(b) for b in grown]))
@@ -149,28 +175,25 @@ class GrowthProblem:
 
         # The PETSc vectors wrap the modes' arrays: keep the modes alive.
         self._modes = rigid_body_modes(self.V, cell_tags, grown)
-        self.nullspace = PETSc.NullSpace().create(vectors=[m.x.petsc_vec for m in self._modes],
-                                                  comm=mesh.comm)
+        self.nullspace = PETSc.NullSpace().create(
+            vectors=[m.x.petsc_vec for m in self._modes], comm=mesh.comm
+        )
         self.A.setNullSpace(self.nullspace)
         self.A.setNearNullSpace(self.nullspace)
         # Exactly orthogonal in exact arithmetic; this removes the round-off.
         self.nullspace.remove(self.b)
 
         self.ksp = PETSc.KSP().create(mesh.comm)
-        self.ksp.setOptionsPrefix(prefix)
+        linear.set_options(
+            self.ksp, prefix, dict(_OPTIONS, ksp_rtol=params.rtol, ksp_max_it=params.max_iterations)
+        )
         self.ksp.setOperators(self.A)
-        opts = PETSc.Options()
-        opts[f"{prefix}ksp_type"] = "cg"
-        opts[f"{prefix}ksp_rtol"] = params.rtol
-        opts[f"{prefix}ksp_max_it"] = params.max_iterations
-        opts[f"{prefix}pc_type"] = "gamg"
-        # The coarsest level keeps the kernel: a shifted factorisation instead of a zero pivot.
-        opts[f"{prefix}mg_coarse_sub_pc_factor_shift_type"] = "nonzero"
         self.ksp.setFromOptions()
 
     def destroy(self) -> None:
         """Free the PETSc objects now (in parallel petsc4py defers it)."""
-        for obj in (self.ksp, self.A, self.b, self.nullspace):
+        linear.destroy(self.ksp)
+        for obj in (self.A, self.b, self.nullspace):
             obj.destroy()
 
     def solve(self) -> dolfinx.fem.Function:

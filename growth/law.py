@@ -11,16 +11,16 @@ the same space, so the law is a per-node operation on their arrays (ghosts
 included, hence consistent without communication).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 from enum import Enum
 
-import numpy as np
-from mpi4py import MPI
-
 import dolfinx
 import ufl
+from mpi4py import MPI
 
-from growth.checks import check, check_positive
+from models.validation import check, number, positive
 
 
 class Phase(str, Enum):
@@ -41,10 +41,8 @@ class GrowthLawParameters:
     dt_steps: float = 1.0
 
     def __post_init__(self):
-        w = self.weight_per_MPa
-        check("weight_per_MPa", w, isinstance(w, (int, float)) and np.isfinite(w) and w >= 0,
-              "finite and >= 0")
-        check_positive("dt_steps", self.dt_steps)
+        number("weight_per_MPa", self.weight_per_MPa, 0.0)
+        positive("dt_steps", self.dt_steps)
 
 
 @dataclass(frozen=True)
@@ -56,8 +54,9 @@ class GrowthRates:
     strain: dolfinx.fem.Function
 
 
-def growth_rates(cd: dolfinx.fem.Function, sigma_h, phase: Phase,
-                 params: GrowthLawParameters) -> GrowthRates:
+def growth_rates(
+    cd: dolfinx.fem.Function, sigma_h, phase: Phase, params: GrowthLawParameters
+) -> GrowthRates:
     """The rates and growth strain at every node, from the density cd and the
     hydrostatic stresses sigma_h (a list over the step's poses; an empty list
     means an unloaded step, eps_m = 0). The stresses are interpolated into the
@@ -70,8 +69,10 @@ def growth_rates(cd: dolfinx.fem.Function, sigma_h, phase: Phase,
         pose.interpolate(s)
         mean_sigma.x.array[:] += pose.x.array / len(sigma_h)
 
-    eps_b, eps_m, eps_g = (dolfinx.fem.Function(V, name=n) for n in
-                           ("biological_rate", "mechanical_rate", "growth_strain"))
+    eps_b, eps_m, eps_g = (
+        dolfinx.fem.Function(V, name=n)
+        for n in ("biological_rate", "mechanical_rate", "growth_strain")
+    )
     eps_b.x.array[:] = cd.x.array
     eps_m.x.array[:] = SIGN[phase] * params.weight_per_MPa * cd.x.array * mean_sigma.x.array
     eps_g.x.array[:] = (eps_b.x.array + eps_m.x.array) * params.dt_steps
@@ -91,7 +92,8 @@ def biological_share(rates: GrowthRates, cell_tags, body: int) -> float:
     dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)
     b, m = (abs(f) * dx(int(body)) for f in (rates.biological, rates.mechanical))
     comm = mesh.comm
-    bio, mech = (comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(f)), op=MPI.SUM)
-                 for f in (b, m))
+    bio, mech = (
+        comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(f)), op=MPI.SUM) for f in (b, m)
+    )
     check("biological + mechanical growth of body", bio + mech, bio + mech > 0, "> 0")
     return bio / (bio + mech)

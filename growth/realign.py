@@ -18,16 +18,9 @@ from __future__ import annotations
 import dolfinx
 import numpy as np
 
-from models.mesh import entity_nodes
-from models.tags import PROXIMAL_CONTACT, Body, Surface
-from solvers.loading import body_nodes, touch_distance
-
-END_OF = {Body.PROXIMAL: Surface.PROXIMAL_FIXED, Body.DISTAL: Surface.DISTAL_LOADED}
-
-
-def surface_nodes(mesh: dolfinx.mesh.Mesh, facet_tags: dolfinx.mesh.MeshTags, surface: Surface) -> np.ndarray:
-    """Local geometry nodes of the facets tagged `surface`."""
-    return np.unique(entity_nodes(mesh, mesh.topology.dim - 1, facet_tags.find(int(surface))))
+from models.parallel import owned
+from models.rigid import body_nodes, move, surface_nodes, touch_distance
+from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS, Body, Surface
 
 
 def rigid_fit(P: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -40,39 +33,47 @@ def rigid_fit(P: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return R, q0 - R @ p0
 
 
-def move_rigidly(mesh, nodes: np.ndarray, R: np.ndarray, t: np.ndarray) -> None:
-    gdim = mesh.geometry.dim
-    x = mesh.geometry.x
-    x[nodes, :gdim] = x[nodes, :gdim] @ R.T + t
-
-
-def restore_end(mesh, cell_tags, facet_tags, body: Body, reference_x: np.ndarray) -> None:
+def restore_end(
+    mesh: dolfinx.mesh.Mesh,
+    cell_tags: dolfinx.mesh.MeshTags,
+    facet_tags: dolfinx.mesh.MeshTags,
+    body: Body,
+    reference_x: np.ndarray,
+) -> None:
     """Move `body` rigidly so that its end face best matches the node positions
     `reference_x` (the geometry array before growth; same mesh, same nodes)."""
     comm, gdim = mesh.comm, mesh.geometry.dim
-    end = surface_nodes(mesh, facet_tags, END_OF[body])
     # Owned nodes only, so that each node counts once whatever the number of
     # ranks; every rank fits the same gathered pairs, so shared nodes move alike.
-    end = end[end < mesh.geometry.index_map().size_local]
+    end = owned(surface_nodes(mesh, facet_tags, FAR_END[body]), mesh.geometry.index_map())
     P = np.concatenate(comm.allgather(mesh.geometry.x[end, :gdim]))
     Q = np.concatenate(comm.allgather(reference_x[end, :gdim]))
     R, t = rigid_fit(P, Q)
-    move_rigidly(mesh, body_nodes(mesh, cell_tags, body), R, t)
+    move(mesh, body_nodes(mesh, cell_tags, body), R, t)
 
 
-def approach_distance(mesh, facet_tags, direction: np.ndarray) -> float:
+def approach_distance(
+    mesh: dolfinx.mesh.Mesh, facet_tags: dolfinx.mesh.MeshTags, direction: np.ndarray
+) -> float:
     """How far the distal articular surface can move along `direction` before
     it touches the proximal rudiment."""
     return touch_distance(mesh, facet_tags, Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT, direction)
 
 
-def realign(mesh, cell_tags, facet_tags, reference_x: np.ndarray, load_direction: np.ndarray,
-            rest_approach_mm: float) -> float:
+def realign(
+    mesh: dolfinx.mesh.Mesh,
+    cell_tags: dolfinx.mesh.MeshTags,
+    facet_tags: dolfinx.mesh.MeshTags,
+    reference_x: np.ndarray,
+    load_direction: np.ndarray,
+    rest_approach_mm: float,
+) -> float:
     """Realign both rudiments after growth (see the module docstring); returns
     the shift along the load axis that restored the rest approach (mm)."""
-    for body in (Body.PROXIMAL, Body.DISTAL):
+    for body in RUDIMENTS:
         restore_end(mesh, cell_tags, facet_tags, body, reference_x)
     d = np.asarray(load_direction, dtype=float) / np.linalg.norm(load_direction)
     shift = approach_distance(mesh, facet_tags, d) - rest_approach_mm
-    move_rigidly(mesh, body_nodes(mesh, cell_tags, Body.DISTAL), np.eye(len(d)), shift * d)
+    # As a rotation by the identity, as the fits are applied (the same arithmetic).
+    move(mesh, body_nodes(mesh, cell_tags, Body.DISTAL), np.eye(len(d)), shift * d)
     return shift

@@ -22,36 +22,12 @@ came from) and only the interior follows the zones.
 
 from __future__ import annotations
 
-import dolfinx
 import gmsh
 import numpy as np
-from mpi4py import MPI
 
-from models.mesh import JointMesh, distribute, entity_nodes, gmsh_session
+from models.mesh import JointMesh, distribute, gather_tagged_nodes, gmsh_session
 from models.refinement import Zone, add_size_fields, size_at
-from models.tags import SURFACES_OF, Body, Surface
-
-RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
-
-
-def _gather_boundary(jm: JointMesh, rank: int = 0):
-    """On `rank`: {surface: facet node ids (n, k)} and node coordinates by id."""
-    mesh, comm = jm.mesh, jm.mesh.comm
-    tdim = mesh.topology.dim
-    owned = jm.facet_tags.indices < mesh.topology.index_map(tdim - 1).size_local
-    facets, values = jm.facet_tags.indices[owned], jm.facet_tags.values[owned]
-    nodes = entity_nodes(mesh, tdim - 1, facets)
-    ids = mesh.geometry.input_global_indices[nodes]
-    x = mesh.geometry.x[nodes.ravel()]
-    pieces = comm.gather((values, ids, ids.ravel(), x), root=rank)
-    if comm.rank != rank:
-        return None, None
-    values = np.concatenate([p[0] for p in pieces])
-    ids = np.concatenate([p[1] for p in pieces])
-    coords = {}
-    for _, _, flat, xr in pieces:
-        coords.update(zip(flat.tolist(), xr))
-    return {Surface(s): ids[values == s] for s in np.unique(values)}, coords
+from models.tags import RUDIMENTS, SURFACES_OF, Body, Surface
 
 
 def _node_block(ids: np.ndarray, coords: dict, offset: int) -> tuple[np.ndarray, np.ndarray]:
@@ -92,7 +68,9 @@ def _build_3d(facets, coords, has_capsule: bool) -> None:
         ids = facets[Surface.CAPSULE_OUTER]
         model.mesh.addNodes(2, outer, *_node_block(ids, coords, offset))
         model.mesh.addElementsByType(outer, 2, [], (ids + offset + 1).ravel())
-        loops = [model.geo.addSurfaceLoop([outer])] + [model.geo.addSurfaceLoop([copies[b]]) for b in RUDIMENTS]
+        loops = [model.geo.addSurfaceLoop([outer])] + [
+            model.geo.addSurfaceLoop([copies[b]]) for b in RUDIMENTS
+        ]
         groups[Body.CAPSULE] = [model.geo.addVolume(loops)]
         groups[("surface", Surface.CAPSULE_OUTER)] = [outer]
         groups[("surface", Surface.CAPSULE_INNER)] = [copies[b] for b in RUDIMENTS]
@@ -162,8 +140,13 @@ def _build_2d(facets, coords, has_capsule: bool, wanted_size) -> None:
         tags = np.concatenate([[int(s)] * len(facets[s]) for s in surfaces])
         groups[body] = [geo.addPlaneSurface(outline(segments, tags))]
     if has_capsule:
-        outer = outline(facets[Surface.CAPSULE_OUTER], [int(Surface.CAPSULE_OUTER)] * len(facets[Surface.CAPSULE_OUTER]))
-        inner_segments = np.concatenate([facets[s] for b in RUDIMENTS for s in SURFACES_OF[b] if s in facets])
+        outer = outline(
+            facets[Surface.CAPSULE_OUTER],
+            [int(Surface.CAPSULE_OUTER)] * len(facets[Surface.CAPSULE_OUTER]),
+        )
+        inner_segments = np.concatenate(
+            [facets[s] for b in RUDIMENTS for s in SURFACES_OF[b] if s in facets]
+        )
         # The capsule's own copy of the rudiment outlines: fresh points.
         holes = outline(inner_segments, [int(Surface.CAPSULE_INNER)] * len(inner_segments))
         groups[Body.CAPSULE] = [geo.addPlaneSurface(outer + holes)]
@@ -176,30 +159,42 @@ def _build_2d(facets, coords, has_capsule: bool, wanted_size) -> None:
 
 
 def remesh(jm: JointMesh, zones: list[Zone] = (), rank: int = 0) -> JointMesh:
-    """A new mesh of the joint in its current shape, on the same ranks, refined
-    about the contact `zones` of that shape (see the module docstring)."""
+    """A new mesh of the joint in its current shape, on the same ranks (see the module docstring).
+
+    Args:
+        jm: the grown joint's mesh.
+        zones: the contact zones of its shape, to refine about.
+        rank: where Gmsh runs.
+
+    Returns:
+        The new mesh and its tags. A Gmsh failure raises models.MeshError on every rank.
+    """
     comm = jm.mesh.comm
-    facets, coords = _gather_boundary(jm, rank)
+    gathered = gather_tagged_nodes(jm.mesh, jm.facet_tags, rank)
     joint = jm.joint
     zones = list(zones)
 
     def wanted_size(points):
         return size_at(points, zones, joint.mesh, joint.rudiment.radius_mm)
 
-    with gmsh_session(comm, "remesh", rank):
-        if comm.rank == rank:
-            gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
-            gmsh.option.setNumber("Mesh.Algorithm", 6)
-            gmsh.option.setNumber("Mesh.Algorithm3D", 1)
-            gmsh.option.setNumber("Mesh.Optimize", 1)
-            if joint.dim == 3:
-                _build_3d(facets, coords, joint.capsule is not None)
-            else:
-                _build_2d(facets, coords, joint.capsule is not None, wanted_size)
-            fields = add_size_fields(zones, joint.mesh, joint.rudiment.radius_mm)
-            if fields:
-                smallest = gmsh.model.mesh.field.add("Min")
-                gmsh.model.mesh.field.setNumbers(smallest, "FieldsList", fields)
-                gmsh.model.mesh.field.setAsBackgroundMesh(smallest)
-            gmsh.model.mesh.generate(joint.dim)
+    def mesh_it():
+        by_tag, coords = gathered
+        facets = {Surface(s): ids for s, ids in by_tag.items()}
+        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
+        gmsh.option.setNumber("Mesh.Algorithm", 6)
+        gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+        gmsh.option.setNumber("Mesh.Optimize", 1)
+        if joint.dim == 3:
+            _build_3d(facets, coords, joint.capsule is not None)
+        else:
+            _build_2d(facets, coords, joint.capsule is not None, wanted_size)
+        fields = add_size_fields(zones, joint.mesh, joint.rudiment.radius_mm)
+        if fields:
+            smallest = gmsh.model.mesh.field.add("Min")
+            gmsh.model.mesh.field.setNumbers(smallest, "FieldsList", fields)
+            gmsh.model.mesh.field.setAsBackgroundMesh(smallest)
+        gmsh.model.mesh.generate(joint.dim)
+
+    with gmsh_session(comm, "remesh", rank) as session:
+        session.on_rank(mesh_it, f"Gmsh could not remesh the grown {joint.kind}-{joint.dim}d")
         return distribute(joint, comm, rank)

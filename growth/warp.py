@@ -9,24 +9,26 @@ q = 1 for the equilateral simplex and tends to 0 as it flattens. Given the
 cell orientations from before a warp, an inverted cell gets -q.
 """
 
+from __future__ import annotations
+
 import itertools
 import math
 from dataclasses import dataclass
 
+import basix.ufl
+import dolfinx
 import numpy as np
 from mpi4py import MPI
 
-import basix.ufl
-import dolfinx
-
-from growth.checks import check
+from models.validation import check, number
 
 
 def warp(mesh: dolfinx.mesh.Mesh, u: dolfinx.fem.Function) -> None:
     """x <- x + u at every geometry node, ghosts included."""
     gdim, cmap = mesh.geometry.dim, mesh.geometry.cmap
-    element = basix.ufl.element("Lagrange", mesh.basix_cell(), cmap.degree,
-                                lagrange_variant=cmap.variant, shape=(gdim,))
+    element = basix.ufl.element(
+        "Lagrange", mesh.basix_cell(), cmap.degree, lagrange_variant=cmap.variant, shape=(gdim,)
+    )
     Vx = dolfinx.fem.functionspace(mesh, element)
     ux = dolfinx.fem.Function(Vx)
     ux.interpolate(u)
@@ -43,16 +45,24 @@ def warp(mesh: dolfinx.mesh.Mesh, u: dolfinx.fem.Function) -> None:
 def _vertices(mesh) -> np.ndarray:
     """(owned cells, d + 1, gdim) vertex coordinates; vertices come first in a cell's nodes."""
     tdim, gdim = mesh.topology.dim, mesh.geometry.dim
-    check("cell type", mesh.topology.cell_name(), mesh.topology.cell_name() in ("triangle", "tetrahedron"),
-          "'triangle' or 'tetrahedron'")
+    check(
+        "cell type",
+        mesh.topology.cell_name(),
+        mesh.topology.cell_name() in ("triangle", "tetrahedron"),
+        "'triangle' or 'tetrahedron'",
+    )
     n = mesh.topology.index_map(tdim).size_local
     return mesh.geometry.x[mesh.geometry.dofmap[:n, : tdim + 1], :gdim]
 
 
 def orientation(mesh) -> np.ndarray:
     """Sign of each owned cell's Jacobian determinant (gdim = tdim)."""
-    check("geometric dimension", mesh.geometry.dim, mesh.geometry.dim == mesh.topology.dim,
-          f"the topological dimension {mesh.topology.dim}")
+    check(
+        "geometric dimension",
+        mesh.geometry.dim,
+        mesh.geometry.dim == mesh.topology.dim,
+        f"the topological dimension {mesh.topology.dim}",
+    )
     v = _vertices(mesh)
     return np.sign(np.linalg.det(v[:, 1:] - v[:, :1]))
 
@@ -65,8 +75,9 @@ def mean_ratio(mesh, reference_orientation=None) -> np.ndarray:
     edges = v[:, 1:] - v[:, :1]
     # Measure from the Gram determinant: valid for any gdim >= tdim.
     measure = np.sqrt(np.abs(np.linalg.det(edges @ edges.transpose(0, 2, 1)))) / math.factorial(d)
-    squared = sum(np.sum((v[:, i] - v[:, j]) ** 2, axis=1)
-                  for i, j in itertools.combinations(range(d + 1), 2))
+    squared = sum(
+        np.sum((v[:, i] - v[:, j]) ** 2, axis=1) for i, j in itertools.combinations(range(d + 1), 2)
+    )
     q = 4 * np.sqrt(3) * measure / squared if d == 2 else 12 * (3 * measure) ** (2 / 3) / squared
     if reference_orientation is not None:
         q = q * orientation(mesh) * reference_orientation
@@ -84,7 +95,7 @@ class QualityParameters:
     remesh_below: float = 0.1
 
     def __post_init__(self):
-        check("remesh_below", self.remesh_below, 0 < self.remesh_below < 1, "(0, 1)")
+        number("remesh_below", self.remesh_below, 0.0, 1.0, low_open=True, high_open=True)
 
 
 def needs_remesh(mesh, params: QualityParameters, reference_orientation=None) -> bool:

@@ -1,11 +1,41 @@
 """Joint geometries (Gmsh) and their dolfinx meshes."""
 
 from models.layout import Frame, layout
-from models.mesh import JointMesh, create_mesh
-from models.parameters import (CAPSULE_TISSUE, CARTILAGE, Capsule, Joint, Material, MeshSize,
-                               ParameterError, Plate, Rudiment, ball_and_socket, hinge, paralysis)
+from models.mesh import JointMesh, MeshError, create_mesh
+from models.parameters import (
+    CAPSULE_TISSUE,
+    CARTILAGE,
+    Capsule,
+    Joint,
+    Material,
+    MeshSize,
+    Plate,
+    Rudiment,
+    ball_and_socket,
+    hinge,
+    paralysis,
+)
 from models.tags import Body, Surface
+from models.validation import ParameterError
 
-__all__ = ["Body", "CAPSULE_TISSUE", "CARTILAGE", "Capsule", "Frame", "Joint", "JointMesh", "Material",
-           "MeshSize", "ParameterError", "Plate", "Rudiment", "Surface", "ball_and_socket", "create_mesh",
-           "hinge", "layout", "paralysis"]
+__all__ = [
+    "Body",
+    "CAPSULE_TISSUE",
+    "CARTILAGE",
+    "Capsule",
+    "Frame",
+    "Joint",
+    "JointMesh",
+    "Material",
+    "MeshError",
+    "MeshSize",
+    "ParameterError",
+    "Plate",
+    "Rudiment",
+    "Surface",
+    "ball_and_socket",
+    "create_mesh",
+    "hinge",
+    "layout",
+    "paralysis",
+]

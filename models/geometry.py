@@ -16,11 +16,7 @@ import numpy as np
 from models.layout import Frame, layout
 from models.parameters import Joint
 from models.refinement import Zone, add_size_fields
-from models.tags import Body, Surface
-
-_LOADED_END = {Body.PROXIMAL: Surface.PROXIMAL_FIXED, Body.DISTAL: Surface.DISTAL_LOADED}
-_ARTICULAR = {Body.PROXIMAL: Surface.PROXIMAL_ARTICULAR, Body.DISTAL: Surface.DISTAL_ARTICULAR}
-_LATERAL = {Body.PROXIMAL: Surface.PROXIMAL_LATERAL, Body.DISTAL: Surface.DISTAL_LATERAL}
+from models.tags import ARTICULAR, FAR_END, LATERAL, Body, Surface
 
 
 def _rudiment(frame: Frame, dim: int) -> int:
@@ -66,7 +62,7 @@ def _capsule(joint: Joint, rudiments: list[int]) -> int:
 def _rudiment_surfaces(body: Body, tag: int, frame: Frame, dim: int) -> dict[Surface, list[int]]:
     """Sort a rudiment's boundary by where its centre of mass falls along the axis:
     the articular surface before the radius (the cap), the end at the length."""
-    groups = {_ARTICULAR[body]: [], _LOADED_END[body]: [], _LATERAL[body]: []}
+    groups = {ARTICULAR[body]: [], FAR_END[body]: [], LATERAL[body]: []}
     tol = 1e-6 * frame.length_mm
     for _, s in gmsh.model.getBoundary([(dim, tag)], oriented=False):
         com = np.array(gmsh.model.occ.getCenterOfMass(dim - 1, s))[:dim]
@@ -76,11 +72,11 @@ def _rudiment_surfaces(body: Body, tag: int, frame: Frame, dim: int) -> dict[Sur
         else:
             articular = along < frame.radius_mm - tol
         if articular:
-            groups[_ARTICULAR[body]].append(s)
+            groups[ARTICULAR[body]].append(s)
         elif abs(along - frame.length_mm) < tol:
-            groups[_LOADED_END[body]].append(s)
+            groups[FAR_END[body]].append(s)
         else:
-            groups[_LATERAL[body]].append(s)
+            groups[LATERAL[body]].append(s)
     return groups
 
 
@@ -99,8 +95,13 @@ def _capsule_surfaces(joint: Joint, tag: int) -> dict[Surface, list[int]]:
     return groups
 
 
-def _size_field(joint: Joint, frames: dict[Body, Frame], volumes: dict[Body, int],
-                surfaces: dict[Surface, list[int]], zones: list[Zone]) -> None:
+def _size_field(
+    joint: Joint,
+    frames: dict[Body, Frame],
+    volumes: dict[Body, int],
+    surfaces: dict[Surface, list[int]],
+    zones: list[Zone],
+) -> None:
     """Fine at the articular surfaces, finer still in the contact zones,
     `far_ratio` coarser in the rest of each rudiment, grading to
     `capsule_ratio` coarser in the capsule."""
@@ -117,8 +118,13 @@ def _size_field(joint: Joint, frames: dict[Body, Frame], volumes: dict[Body, int
         f.setNumber(dist, "Sampling", 100)
         thr = f.add("Threshold")
         f.setNumber(thr, "InField", dist)
-        for key, value in (("SizeMin", size_min), ("SizeMax", size_max), ("DistMin", 0.0),
-                           ("DistMax", dist_max), ("StopAtDistMax", int(stop))):
+        for key, value in (
+            ("SizeMin", size_min),
+            ("SizeMax", size_max),
+            ("DistMin", 0.0),
+            ("DistMax", dist_max),
+            ("StopAtDistMax", int(stop)),
+        ):
             f.setNumber(thr, key, value)
         return thr
 
@@ -130,11 +136,16 @@ def _size_field(joint: Joint, frames: dict[Body, Frame], volumes: dict[Body, int
     f.setString(const, "F", repr(h_far))
     inside = f.add("Restrict")
     f.setNumber(inside, "InField", const)
-    f.setNumbers(inside, "VolumesList" if d == 3 else "SurfacesList",
-                 [volumes[Body.PROXIMAL], volumes[Body.DISTAL]])
+    f.setNumbers(
+        inside,
+        "VolumesList" if d == 3 else "SurfacesList",
+        [volumes[Body.PROXIMAL], volumes[Body.DISTAL]],
+    )
     fields.append(inside)
     if joint.capsule is not None:
-        rudiment_boundary = [s for key, tags in surfaces.items() if key < Surface.CAPSULE_INNER for s in tags]
+        rudiment_boundary = [
+            s for key, tags in surfaces.items() if key < Surface.CAPSULE_INNER for s in tags
+        ]
         fields.append(threshold(rudiment_boundary, h_far, h_capsule, 2 * R))
     fields += add_size_fields(zones, joint.mesh, joint.rudiment.radius_mm)
     smallest = f.add("Min")
@@ -151,7 +162,10 @@ def build(joint: Joint, zones: list[Zone] = ()) -> None:
     d = joint.dim
     frames = layout(joint)
     occ = gmsh.model.occ
-    volumes = {body: (_plate if frame.shape == "plate" else _rudiment)(frame, d) for body, frame in frames.items()}
+    volumes = {
+        body: (_plate if frame.shape == "plate" else _rudiment)(frame, d)
+        for body, frame in frames.items()
+    }
     if joint.capsule is not None:
         volumes[Body.CAPSULE] = _capsule(joint, [volumes[Body.PROXIMAL], volumes[Body.DISTAL]])
     occ.synchronize()
@@ -166,7 +180,9 @@ def build(joint: Joint, zones: list[Zone] = ()) -> None:
         gmsh.model.addPhysicalGroup(d, [tag], tag=int(body), name=body.name.lower())
     for surface, tags in surfaces.items():
         if not tags:
-            raise RuntimeError(f"geometry of {joint.kind}: no boundary classified as {surface.name}")
+            raise RuntimeError(
+                f"geometry of {joint.kind}: no boundary classified as {surface.name}"
+            )
         gmsh.model.addPhysicalGroup(d - 1, tags, tag=int(surface), name=surface.name.lower())
 
     _size_field(joint, frames, volumes, surfaces, list(zones))

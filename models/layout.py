@@ -13,8 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.parameters import Joint, ParameterError
+from models.parameters import Joint
 from models.tags import Body
+from models.validation import ParameterError
 
 
 @dataclass(frozen=True)
@@ -54,8 +55,10 @@ def pose_motion(start: Joint, target: Joint) -> tuple[np.ndarray, np.ndarray]:
     """The rigid motion x -> Q x + t that takes the distal rudiment from the
     pose of `start` to that of `target`: turned about its hemisphere centre,
     which goes to where the target pose puts it. In the joint's dimension."""
-    Q = distal_rotation(target.sagittal_deg, target.frontal_deg) @ distal_rotation(
-        start.sagittal_deg, start.frontal_deg).T
+    Q = (
+        distal_rotation(target.sagittal_deg, target.frontal_deg)
+        @ distal_rotation(start.sagittal_deg, start.frontal_deg).T
+    )
     centre = {}
     for name, joint in (("start", start), ("target", target)):
         f = _frames_3d(joint)[Body.DISTAL]
@@ -72,7 +75,9 @@ def _frames_3d(joint: Joint) -> dict[Body, Frame]:
     z = np.array([0.0, 0.0, 1.0])
     a = distal_axis(joint.sagittal_deg, joint.frontal_deg)
     if joint.kind == "ball_and_socket":
-        proximal = Frame(np.array([0, 0, g / 2]), z, joint.plate.thickness_mm, joint.plate.radius_mm, "plate")
+        proximal = Frame(
+            np.array([0, 0, g / 2]), z, joint.plate.thickness_mm, joint.plate.radius_mm, "plate"
+        )
         # The distal axis passes through the centre of the plate's face, so a
         # load along it presses towards that centre and the contact moves
         # across the plate with the pose; the top of the distal cap, its point
@@ -99,7 +104,10 @@ def layout(joint: Joint) -> dict[Body, Frame]:
     if joint.dim == 3:
         return frames
     keep = [0, 2]
-    return {b: Frame(f.apex[keep], f.axis[keep], f.length_mm, f.radius_mm, f.shape) for b, f in frames.items()}
+    return {
+        b: Frame(f.apex[keep], f.axis[keep], f.length_mm, f.radius_mm, f.shape)
+        for b, f in frames.items()
+    }
 
 
 def _reach(frame: Frame) -> tuple[float, float]:
@@ -122,7 +130,14 @@ def _reach(frame: Frame) -> tuple[float, float]:
 
 def check_contained(joint: Joint) -> None:
     """Raise ParameterError unless the capsule holds both rudiments with at
-    least one far-field element of clearance."""
+    least one far-field element of clearance (nothing to check without a
+    capsule). Called where a joint is meshed or configured, before Gmsh.
+
+    Args:
+        joint: the joint, in the pose to check.
+    """
+    if joint.capsule is None:
+        return
     clearance = joint.mesh.size_mm * joint.mesh.far_ratio
     radius, height = 0.0, 0.0
     for frame in _frames_3d(joint).values():
@@ -131,10 +146,13 @@ def check_contained(joint: Joint) -> None:
     need_d = 2 * (radius + clearance)
     if joint.capsule.diameter_mm < need_d:
         raise ParameterError(
-            f"capsule.diameter_mm = {joint.capsule.diameter_mm!r} is out of range: allowed >= {need_d:.4g} "
-            "to contain the joint in this pose")
+            f"capsule.diameter_mm = {joint.capsule.diameter_mm!r} is out of range: "
+            f"allowed >= {need_d:.4g} "
+            "to contain the joint in this pose"
+        )
     need_h = height + clearance
     if joint.capsule.truncation_mm < need_h:
         raise ParameterError(
             f"capsule.truncation_mm = {joint.capsule.truncation_mm!r} is out of range: allowed "
-            f"[{need_h:.4g}, {joint.capsule.diameter_mm / 2}] to contain the joint in this pose")
+            f"[{need_h:.4g}, {joint.capsule.diameter_mm / 2}] to contain the joint in this pose"
+        )

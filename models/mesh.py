@@ -10,8 +10,14 @@ import numpy as np
 from mpi4py import MPI
 
 from models.geometry import build
+from models.layout import check_contained
+from models.parallel import on_rank, owned_tags
 from models.parameters import Joint
 from models.refinement import Zone
+
+
+class MeshError(RuntimeError):
+    """Gmsh failed (building, meshing, reading or writing a mesh); raised on every rank."""
 
 
 @dataclass
@@ -33,6 +39,40 @@ def entity_nodes(mesh: dolfinx.mesh.Mesh, dim: int, entities: np.ndarray) -> np.
     if len(entities) == 0:
         return np.zeros((0, dim + 1), dtype=np.int32)  # simplices of P1 geometry
     return dolfinx.mesh.entities_to_geometry(mesh, dim, np.asarray(entities, dtype=np.int32), False)
+
+
+def gather_tagged_nodes(
+    mesh: dolfinx.mesh.Mesh, meshtags: dolfinx.mesh.MeshTags, rank: int = 0
+) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]] | None:
+    """The owned tagged entities of every rank, gathered on `rank` as Gmsh wants them.
+
+    Args:
+        mesh: the mesh.
+        meshtags: cell or facet tags of it.
+        rank: where to gather.
+
+    Returns:
+        On `rank`: {tag: global node ids (entities, nodes per entity)} (the ids
+        are the input_global_indices, the same on every rank), and the
+        coordinates (3) of those nodes by id; None elsewhere. Collective.
+    """
+    dim = meshtags.dim
+    entities, values = owned_tags(meshtags, mesh)
+    nodes = (
+        mesh.geometry.dofmap[entities]
+        if dim == mesh.topology.dim
+        else entity_nodes(mesh, dim, entities)
+    )
+    ids = mesh.geometry.input_global_indices[nodes]
+    pieces = mesh.comm.gather((values, ids, mesh.geometry.x[nodes.ravel()]), root=rank)
+    if mesh.comm.rank != rank:
+        return None
+    values = np.concatenate([p[0] for p in pieces])
+    ids = np.concatenate([p[1] for p in pieces])
+    coords = {}
+    for _, ids_r, x_r in pieces:
+        coords.update(zip(ids_r.ravel().tolist(), x_r))
+    return {int(v): ids[values == v] for v in np.unique(values)}, coords
 
 
 def _slab_partitioner(dim: int):
@@ -76,7 +116,8 @@ def from_gmsh(comm: MPI.Comm, rank: int, dim: int):
     facet tags)."""
     partitioner = _slab_partitioner(dim) if comm.rank == rank else _nothing_to_partition
     return dolfinx.io.gmshio.model_to_mesh(
-        gmsh.model, comm, rank, gdim=dim, partitioner=partitioner if comm.size > 1 else None)[:3]
+        gmsh.model, comm, rank, gdim=dim, partitioner=partitioner if comm.size > 1 else None
+    )[:3]
 
 
 def distribute(joint: Joint, comm: MPI.Comm, rank: int = 0) -> JointMesh:
@@ -89,7 +130,9 @@ def distribute(joint: Joint, comm: MPI.Comm, rank: int = 0) -> JointMesh:
 
 class gmsh_session:
     """Gmsh initialised for the block (unless it already was), quiet, with a
-    fresh model on `rank`."""
+    fresh model on `rank`. `on_rank` runs the Gmsh work there, so that a
+    failure raises MeshError on every rank instead of leaving the others
+    waiting in the distribution of the mesh."""
 
     def __init__(self, comm: MPI.Comm, name: str, rank: int = 0, verbose: bool = False):
         self.comm, self.name, self.rank, self.verbose = comm, name, rank, verbose
@@ -103,6 +146,14 @@ class gmsh_session:
             gmsh.model.add(self.name)
         return self
 
+    def on_rank(self, work, context: str):
+        """Call work() on the Gmsh rank; a failure raises MeshError(context: ...) on every rank.
+
+        Returns:
+            What work() returned, on the Gmsh rank; None elsewhere.
+        """
+        return on_rank(self.comm, self.rank, work, MeshError, context)
+
     def __exit__(self, *exc):
         if self.comm.rank == self.rank:
             gmsh.model.remove()
@@ -111,12 +162,33 @@ class gmsh_session:
         return False
 
 
-def create_mesh(joint: Joint, comm: MPI.Comm = MPI.COMM_WORLD, rank: int = 0,
-                verbose: bool = False, zones: list[Zone] = ()) -> JointMesh:
-    """Mesh `joint` with Gmsh on `rank` and distribute it over `comm`, refined
-    about the contact `zones` (models/refinement.py; none: uniform at the joint)."""
-    with gmsh_session(comm, f"{joint.kind}-{joint.dim}d", rank, verbose):
-        if comm.rank == rank:
-            build(joint, zones)
-            gmsh.model.mesh.generate(joint.dim)
+def create_mesh(
+    joint: Joint,
+    comm: MPI.Comm = MPI.COMM_WORLD,
+    rank: int = 0,
+    verbose: bool = False,
+    zones: list[Zone] = (),
+) -> JointMesh:
+    """Mesh `joint` with Gmsh on `rank` and distribute it over `comm`.
+
+    Args:
+        joint: what to mesh; a capsule must contain it (ParameterError, before Gmsh).
+        comm: the ranks to distribute over.
+        rank: where Gmsh runs.
+        verbose: Gmsh's terminal output.
+        zones: contact zones to refine about (models/refinement.py; none:
+            uniform at the joint).
+
+    Returns:
+        The distributed mesh and its tags. A Gmsh failure raises MeshError on every rank.
+    """
+    check_contained(joint)
+    name = f"{joint.kind}-{joint.dim}d"
+
+    def mesh_it():
+        build(joint, zones)
+        gmsh.model.mesh.generate(joint.dim)
+
+    with gmsh_session(comm, name, rank, verbose) as session:
+        session.on_rank(mesh_it, f"Gmsh could not mesh {name}")
         return distribute(joint, comm, rank)

@@ -18,26 +18,9 @@ with its key and allowed range before any Gmsh call.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
-
-class ParameterError(ValueError):
-    """A parameter outside its allowed range; the message names both."""
-
-
-def _check(key: str, value, ok: bool, allowed: str) -> None:
-    if not ok:
-        raise ParameterError(f"{key} = {value!r} is out of range: allowed {allowed}")
-
-
-def _is_number(value) -> bool:
-    """A finite int or float; a bool is not a number."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _positive(key: str, value: float) -> None:
-    _check(key, value, _is_number(value) and value > 0, "> 0")
+from models.validation import check, choice, fail, is_number, is_whole, number, positive, whole
 
 
 @dataclass(frozen=True)
@@ -48,8 +31,8 @@ class Material:
     nu: float
 
     def __post_init__(self):
-        _positive("E_MPa", self.E_MPa)
-        _check("nu", self.nu, -1.0 < self.nu < 0.5, "(-1, 0.5)")
+        positive("E_MPa", self.E_MPa)
+        number("nu", self.nu, -1.0, 0.5, low_open=True, high_open=True)
 
     @property
     def mu_MPa(self) -> float:
@@ -73,10 +56,14 @@ class Rudiment:
     length_mm: float = 2.0
 
     def __post_init__(self):
-        _positive("rudiment.radius_mm", self.radius_mm)
-        _check("rudiment.length_mm", self.length_mm,
-               isinstance(self.length_mm, (int, float)) and self.length_mm > self.radius_mm,
-               f"> rudiment.radius_mm = {self.radius_mm} (the hemispherical end)")
+        positive("rudiment.radius_mm", self.radius_mm)
+        number(
+            "rudiment.length_mm",
+            self.length_mm,
+            self.radius_mm,
+            low_open=True,
+            allowed=f"> rudiment.radius_mm = {self.radius_mm} (the hemispherical end)",
+        )
 
 
 @dataclass(frozen=True)
@@ -89,8 +76,8 @@ class Plate:
     thickness_mm: float = 0.5
 
     def __post_init__(self):
-        _positive("plate.radius_mm", self.radius_mm)
-        _positive("plate.thickness_mm", self.thickness_mm)
+        positive("plate.radius_mm", self.radius_mm)
+        positive("plate.thickness_mm", self.thickness_mm)
 
 
 @dataclass(frozen=True)
@@ -103,10 +90,15 @@ class Capsule:
     truncation_mm: float = 4.0
 
     def __post_init__(self):
-        _positive("capsule.diameter_mm", self.diameter_mm)
-        _check("capsule.truncation_mm", self.truncation_mm,
-               isinstance(self.truncation_mm, (int, float)) and 0 < self.truncation_mm <= self.diameter_mm / 2,
-               f"(0, capsule.diameter_mm / 2 = {self.diameter_mm / 2}]")
+        positive("capsule.diameter_mm", self.diameter_mm)
+        number(
+            "capsule.truncation_mm",
+            self.truncation_mm,
+            0.0,
+            self.diameter_mm / 2,
+            low_open=True,
+            allowed=f"(0, capsule.diameter_mm / 2 = {self.diameter_mm / 2}]",
+        )
 
 
 @dataclass(frozen=True)
@@ -135,32 +127,40 @@ class MeshSize:
 
     @classmethod
     def level(cls, name: str) -> "MeshSize":
-        if name not in cls.LEVELS:
-            raise ParameterError(f"mesh.level = {name!r} is out of range: allowed {sorted(cls.LEVELS)}")
+        if not isinstance(name, str) or name not in cls.LEVELS:
+            fail("mesh.level", name, f"{sorted(cls.LEVELS)}")
         size_mm, contact_facets = cls.LEVELS[name]
         return cls(size_mm=size_mm, contact_facets=contact_facets)
 
     def refined(self, factor: int) -> "MeshSize":
         """`factor` times the resolution in both numbers (h / factor, n x factor)."""
-        return dataclasses.replace(self, size_mm=self.size_mm / factor,
-                                   contact_facets=self.contact_facets * factor)
+        return dataclasses.replace(
+            self, size_mm=self.size_mm / factor, contact_facets=self.contact_facets * factor
+        )
 
     def __post_init__(self):
-        _positive("mesh.size_mm", self.size_mm)
-        n = self.contact_facets
-        _check("mesh.contact_facets", n, isinstance(n, int) and not isinstance(n, bool)
-               and 0 <= n <= self.MAX_CONTACT_FACETS, f"a whole number in [0, {self.MAX_CONTACT_FACETS}]")
-        _check("mesh.far_ratio", self.far_ratio, _is_number(self.far_ratio) and self.far_ratio >= 1, ">= 1")
-        _check("mesh.capsule_ratio", self.capsule_ratio,
-               _is_number(self.capsule_ratio) and self.capsule_ratio >= self.far_ratio,
-               f">= mesh.far_ratio = {self.far_ratio}")
-        _check("mesh.contact_margin", self.contact_margin,
-               _is_number(self.contact_margin) and self.contact_margin >= 1, ">= 1")
-        _check("mesh.contact_grading", self.contact_grading,
-               _is_number(self.contact_grading) and 0 < self.contact_grading <= 2, "(0, 2]")
+        # In order: each range may name a value checked before it.
+        positive("mesh.size_mm", self.size_mm)
+        whole("mesh.contact_facets", self.contact_facets, 0, self.MAX_CONTACT_FACETS)
+        number("mesh.far_ratio", self.far_ratio, 1.0)
+        number(
+            "mesh.capsule_ratio",
+            self.capsule_ratio,
+            self.far_ratio,
+            allowed=f">= mesh.far_ratio = {self.far_ratio}",
+        )
+        number("mesh.contact_margin", self.contact_margin, 1.0)
+        number("mesh.contact_grading", self.contact_grading, 0.0, 2.0, low_open=True)
 
 
 KINDS = ("hinge", "ball_and_socket", "paralysis")
+
+
+def is_whole_dim(value) -> bool:
+    """2 or 3 as an integer (2.0 is not a dimension)."""
+    return is_whole(value) and value in (2, 3)
+
+
 HINGE_ANGLE_LIMIT_DEG = 135.0  # beyond it the shafts, not the ends, would meet
 BALL_ANGLE_LIMIT_DEG = 80.0
 
@@ -190,25 +190,50 @@ class Joint:
     mesh: MeshSize = field(default_factory=MeshSize)
 
     def __post_init__(self):
-        _check("kind", self.kind, self.kind in KINDS, f"one of {KINDS}")
-        _check("dim", self.dim, self.dim in (2, 3), "2 or 3")
-        _check("gap_mm", self.gap_mm,
-               isinstance(self.gap_mm, (int, float)) and 0 < self.gap_mm <= self.rudiment.radius_mm,
-               f"(0, rudiment.radius_mm = {self.rudiment.radius_mm}]")
+        choice("kind", self.kind, KINDS)
+        check("dim", self.dim, is_whole_dim(self.dim), "2 or 3")
+        for key, kind in (("rudiment", Rudiment), ("plate", Plate), ("mesh", MeshSize)):
+            check(
+                key,
+                getattr(self, key),
+                isinstance(getattr(self, key), kind),
+                f"a models.{kind.__name__}",
+            )
+        check(
+            "capsule",
+            self.capsule,
+            self.capsule is None or isinstance(self.capsule, Capsule),
+            "a models.Capsule or None",
+        )
+        number(
+            "gap_mm",
+            self.gap_mm,
+            0.0,
+            self.rudiment.radius_mm,
+            low_open=True,
+            allowed=f"(0, rudiment.radius_mm = {self.rudiment.radius_mm}]",
+        )
         limit = BALL_ANGLE_LIMIT_DEG if self.kind == "ball_and_socket" else HINGE_ANGLE_LIMIT_DEG
-        _check("sagittal_deg", self.sagittal_deg, abs(self.sagittal_deg) <= limit, f"[-{limit}, {limit}]")
+        number("sagittal_deg", self.sagittal_deg, -limit, limit)
         if self.kind == "ball_and_socket" and self.dim == 3:
-            _check("frontal_deg", self.frontal_deg, abs(self.frontal_deg) <= limit, f"[-{limit}, {limit}]")
+            number("frontal_deg", self.frontal_deg, -limit, limit)
         else:
-            _check("frontal_deg", self.frontal_deg, self.frontal_deg == 0,
-                   "0 (only a 3D ball and socket moves in the frontal plane)")
-        _check("mesh.size_mm", self.mesh.size_mm, self.mesh.size_mm <= self.rudiment.radius_mm / 2,
-               f"(0, rudiment.radius_mm / 2 = {self.rudiment.radius_mm / 2}]")
-        if self.capsule is not None:
-            # Imported here: layout needs the parameters defined above.
-            from models.layout import check_contained
-
-            check_contained(self)
+            check(
+                "frontal_deg",
+                self.frontal_deg,
+                is_number(self.frontal_deg) and self.frontal_deg == 0,
+                "0 (only a 3D ball and socket moves in the frontal plane)",
+            )
+        number(
+            "mesh.size_mm",
+            self.mesh.size_mm,
+            0.0,
+            self.rudiment.radius_mm / 2,
+            low_open=True,
+            allowed=f"(0, rudiment.radius_mm / 2 = {self.rudiment.radius_mm / 2}]",
+        )
+        # Whether the capsule contains the joint is checked where a joint is meshed or
+        # configured (models.layout.check_contained): it needs the layout of the bodies.
 
     def replace(self, **changes) -> "Joint":
         return dataclasses.replace(self, **changes)
@@ -219,9 +244,13 @@ def hinge(dim: int = 3, angle_deg: float = 45.0, **kw) -> Joint:
     return Joint(kind="hinge", dim=dim, sagittal_deg=angle_deg, **kw)
 
 
-def ball_and_socket(dim: int = 3, sagittal_deg: float = 0.0, frontal_deg: float = 0.0, **kw) -> Joint:
+def ball_and_socket(
+    dim: int = 3, sagittal_deg: float = 0.0, frontal_deg: float = 0.0, **kw
+) -> Joint:
     """A flat proximal plate opposite a distal rudiment with a hemispherical end."""
-    return Joint(kind="ball_and_socket", dim=dim, sagittal_deg=sagittal_deg, frontal_deg=frontal_deg, **kw)
+    return Joint(
+        kind="ball_and_socket", dim=dim, sagittal_deg=sagittal_deg, frontal_deg=frontal_deg, **kw
+    )
 
 
 def paralysis(dim: int = 3, angle_deg: float = 0.0, **kw) -> Joint:

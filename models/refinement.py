@@ -50,7 +50,9 @@ def zone_sizes(zones: list[Zone], mesh_size, rudiment_radius_mm: float) -> list[
     return out
 
 
-def size_at(points: np.ndarray, zones: list[Zone], mesh_size, rudiment_radius_mm: float) -> np.ndarray:
+def size_at(
+    points: np.ndarray, zones: list[Zone], mesh_size, rudiment_radius_mm: float
+) -> np.ndarray:
     """The element size the zones ask for at `points` (n, 3), mm: inf where
     they ask nothing. The same law as the Gmsh fields of add_size_fields."""
     size = np.full(len(points), np.inf)
@@ -86,9 +88,15 @@ def add_size_fields(zones: list[Zone], mesh_size, rudiment_radius_mm: float) -> 
     tags = []
     for centre, ball, h_zone in zone_sizes(zones, mesh_size, rudiment_radius_mm):
         tag = f.add("Ball")
-        for key, value in (("Radius", ball), ("VIn", h_zone), ("VOut", coarsest),
-                           ("Thickness", (coarsest - h_zone) / mesh_size.contact_grading),
-                           ("XCenter", centre[0]), ("YCenter", centre[1]), ("ZCenter", centre[2])):
+        for key, value in (
+            ("Radius", ball),
+            ("VIn", h_zone),
+            ("VOut", coarsest),
+            ("Thickness", (coarsest - h_zone) / mesh_size.contact_grading),
+            ("XCenter", centre[0]),
+            ("YCenter", centre[1]),
+            ("ZCenter", centre[2]),
+        ):
             f.setNumber(tag, key, float(value))
         tags.append(tag)
     return tags

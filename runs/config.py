@@ -10,7 +10,8 @@ new code. Every error names the key, its value and the allowed range.
     kind = "hinge"
     dim = 3
     capsule = true          # or false, or { diameter_mm = 10.0, truncation_mm = 4.0 }
-    mesh = "default"        # a level (coarse, default, fine) or { size_mm = 0.05, contact_facets = 8 }
+    mesh = "default"        # a level (coarse, default, fine), or
+                            # { size_mm = 0.05, contact_facets = 8 }
     start_pose = "45"
     [poses]
     45 = { sagittal_deg = 45.0 }
@@ -18,54 +19,88 @@ new code. Every error names the key, its value and the allowed range.
     kind = "static"
     steps = 2
     poses = ["45"]
+    [solver.contact]        # optional: solvers.contact.ContactParameters
+    max_active_set_iterations = 30
+    [solver.linear]         # solvers.linear.LinearSolverParameters (not options_prefix)
+    max_iterations = 2000
+    [solver.growth]         # growth.eigenstrain.EigenstrainParameters (not material)
+    max_iterations = 1000
+    [solver.quality]        # growth.warp.QualityParameters
+    remesh_below = 0.1
+
+The [solver] tables are recorded in the run's config.toml like the rest; their
+defaults are the solvers' own.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import pathlib
+import re
 import tomllib
 from dataclasses import dataclass, field
 
 import models
-from models.parameters import ParameterError
+from growth.eigenstrain import EigenstrainParameters
+from growth.warp import QualityParameters
+from models.layout import check_contained
+from models.validation import (
+    ParameterError,
+    check,
+    choice,
+    fail,
+    known_keys,
+    number,
+    positive,
+    whole,
+)
+from solvers.contact import ContactParameters
+from solvers.linear import LinearSolverParameters
 
 
-class ConfigError(ValueError):
+class ConfigError(ParameterError):
     """A configuration value outside its allowed range; the message names both."""
 
 
 def _fail(key: str, value, allowed: str):
-    raise ConfigError(f"{key} = {value!r} is out of range: allowed {allowed}")
+    fail(key, value, allowed, ConfigError)
 
 
-def _number(key: str, value, low=-math.inf, high=math.inf, low_open=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        _fail(key, value, "a finite number")
-    if value < low or value > high or (low_open and value == low):
-        _fail(key, value, f"{'(' if low_open else '['}{low}, {high}]")
-    return float(value)
+class _rekeyed:
+    """A context in which a ParameterError of a dataclass becomes a ConfigError
+    whose key is prefixed with where it sits in the file."""
+
+    def __init__(self, prefix: str):
+        self.prefix = prefix
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, error, traceback):
+        if isinstance(error, ParameterError) and not isinstance(error, ConfigError):
+            raise ConfigError(f"{self.prefix}{error}") from error
+        return False
+
+
+def _number(
+    key: str, value, low: float = float("-inf"), high: float = float("inf"), low_open: bool = False
+) -> float:
+    with _rekeyed(""):
+        return float(number(key, value, low, high, low_open=low_open))
 
 
 def _whole(key: str, value, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        _fail(key, value, f"a whole number in [{low}, {high}]")
-    return value
+    with _rekeyed(""):
+        return whole(key, value, low, high)
 
 
 def _choice(key: str, value, allowed):
-    if value not in allowed:
-        _fail(key, value, f"one of {list(allowed)}")
-    return value
+    with _rekeyed(""):
+        return choice(key, value, allowed)
 
 
-def _only(key: str, table: dict, allowed) -> None:
-    if not isinstance(table, dict):
-        _fail(key, table, "a table")
-    for k in table:
-        if k not in allowed:
-            _fail(f"{key}.{k}" if key else k, table[k], f"a known key: one of {sorted(allowed)}")
+def _only(key: str, table, allowed) -> dict:
+    return known_keys(key, table, allowed, ConfigError)
 
 
 @dataclass(frozen=True)
@@ -74,6 +109,11 @@ class Pose:
 
     sagittal_deg: float = 0.0
     frontal_deg: float = 0.0
+
+    def __post_init__(self):
+        # The joint checks the angles' range in its own pose (models.Joint).
+        number("pose.sagittal_deg", self.sagittal_deg)
+        number("pose.frontal_deg", self.frontal_deg)
 
 
 PHASE_KINDS = ("static", "dynamic", "biological")
@@ -87,6 +127,16 @@ class Phase:
     kind: str
     steps: int
     poses: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        choice("phase.kind", self.kind, PHASE_KINDS)
+        whole("phase.steps", self.steps, 1, 1000)
+        check(
+            "phase.poses",
+            self.poses,
+            isinstance(self.poses, tuple) and all(isinstance(p, str) for p in self.poses),
+            "a tuple of pose names",
+        )
 
 
 @dataclass(frozen=True)
@@ -113,6 +163,15 @@ class Growth:
     substeps: int = 1
     max_strain_increment: float = 0.25
 
+    def __post_init__(self):
+        choice("growth.density", self.density, ("cubic", "linear"))
+        number("growth.weight_per_MPa", self.weight_per_MPa, 0.0)
+        choice("growth.xi_one_at", self.xi_one_at, ("articular", "far"))
+        if self.biological_share is not None:
+            number("growth.biological_share", self.biological_share, 0.0, 1.0, low_open=True)
+        whole("growth.substeps", self.substeps, 1, MAX_SUBSTEPS)
+        number("growth.max_strain_increment", self.max_strain_increment, 0.0, 1.0, low_open=True)
+
 
 MAX_SUBSTEPS = 64
 
@@ -124,6 +183,39 @@ class Loading:
 
     indentation_mm: float = 0.010
 
+    def __post_init__(self):
+        # Below the rest gap too: parse checks that, knowing the joint.
+        positive("loading.indentation_mm", self.indentation_mm)
+
+
+@dataclass(frozen=True)
+class Solvers:
+    """The numerical parameters of the solvers of a run ([solver] in the TOML file):
+    the contact problem, its Krylov solver, the growth solve and the remesh threshold."""
+
+    contact: ContactParameters = field(default_factory=ContactParameters)
+    linear: LinearSolverParameters = field(default_factory=LinearSolverParameters)
+    growth: EigenstrainParameters = field(default_factory=EigenstrainParameters)
+    quality: QualityParameters = field(default_factory=QualityParameters)
+
+
+# The keys of each [solver.*] table: the dataclass's fields, less those that are
+# not the run's to choose (the public options prefix names the solver's options
+# on the command line; the rudiments' material is the geometry's).
+SOLVER_TABLES = {
+    "contact": ContactParameters,
+    "linear": LinearSolverParameters,
+    "growth": EigenstrainParameters,
+    "quality": QualityParameters,
+}
+SOLVER_KEYS = {
+    name: {f.name for f in dataclasses.fields(kind)} - {"options_prefix", "material"}
+    for name, kind in SOLVER_TABLES.items()
+}
+
+# A run's name is a folder name below --out: one plain name, never a path.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+
 
 @dataclass(frozen=True)
 class RunConfig:
@@ -134,6 +226,7 @@ class RunConfig:
     phases: tuple[Phase, ...]
     growth: Growth = field(default_factory=Growth)
     loading: Loading = field(default_factory=Loading)
+    solver: Solvers = field(default_factory=Solvers)
     description: str = ""
     source: pathlib.Path | None = None
 
@@ -182,12 +275,43 @@ def _joint(table: dict, pose: Pose) -> models.Joint:
     return models.Joint(sagittal_deg=pose.sagittal_deg, frontal_deg=pose.frontal_deg, **kw)
 
 
+def _solvers(table) -> Solvers:
+    _only("solver", table, set(SOLVER_TABLES))
+    values = {}
+    for name, kind in SOLVER_TABLES.items():
+        entries = _only(f"solver.{name}", table.get(name, {}), SOLVER_KEYS[name])
+        with _rekeyed(f"solver.{name}."):
+            values[name] = kind(**entries)
+    return Solvers(**values)
+
+
 def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
-    """Check a configuration table and build the RunConfig, or raise ConfigError."""
-    _only("", data, {"name", "description", "geometry", "poses", "phases", "growth", "loading"})
-    name = data.get("name") or (source.stem if source else None)
-    if not isinstance(name, str) or not name or "/" in name:
-        _fail("name", name, "a non-empty string without '/'")
+    """Check a configuration table and build the RunConfig, or raise ConfigError.
+
+    Args:
+        data: the TOML file's table.
+        source: the file, if any (its stem is the default name).
+
+    Returns:
+        The configuration; every value checked, the capsule (if any) found to
+        contain the joint in every pose.
+    """
+    _only(
+        "",
+        data,
+        {"name", "description", "geometry", "poses", "phases", "growth", "loading", "solver"},
+    )
+    name = data.get("name", source.stem if source else None)
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        _fail(
+            "name",
+            name,
+            "a plain folder name: letters, digits, '.', '_' and '-', "
+            "starting with a letter or digit",
+        )
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        _fail("description", description, "a string")
 
     poses_table = data.get("poses", {})
     if not isinstance(poses_table, dict):
@@ -195,7 +319,9 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
     poses = {}
     for pose_name, p in poses_table.items():
         _only(f"poses.{pose_name}", p, {"sagittal_deg", "frontal_deg"})
-        poses[str(pose_name)] = Pose(**{k: _number(f"poses.{pose_name}.{k}", v) for k, v in p.items()})
+        poses[str(pose_name)] = Pose(
+            **{k: _number(f"poses.{pose_name}.{k}", v) for k, v in p.items()}
+        )
 
     phases_list = data.get("phases")
     if not isinstance(phases_list, list) or not phases_list:
@@ -207,7 +333,9 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         kind = _choice(f"{key}.kind", ph.get("kind"), PHASE_KINDS)
         steps = _whole(f"{key}.steps", ph.get("steps"), 1, 1000)
         names = ph.get("poses", [])
-        if not isinstance(names, list) or any(n not in poses for n in names):
+        if not isinstance(names, list) or any(
+            not isinstance(n, str) or n not in poses for n in names
+        ):
             _fail(f"{key}.poses", names, f"a list of names from [poses]: {sorted(poses)}")
         needed = {"static": (1, 1), "dynamic": (1, 100), "biological": (0, 0)}[kind]
         if not needed[0] <= len(names) <= needed[1]:
@@ -215,49 +343,83 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         phases.append(Phase(kind, steps, tuple(names)))
 
     geometry = data.get("geometry")
-    _only("geometry", geometry, {"kind", "dim", "capsule", "mesh", "gap_mm", "rudiment", "plate", "start_pose"})
+    _only(
+        "geometry",
+        geometry,
+        {"kind", "dim", "capsule", "mesh", "gap_mm", "rudiment", "plate", "start_pose"},
+    )
     if not poses:
         poses["rest"] = Pose()
     first_loaded = next((p.poses[0] for p in phases if p.poses), next(iter(poses)))
     start = geometry.get("start_pose", first_loaded)
-    if start not in poses:
+    if not isinstance(start, str) or start not in poses:
         _fail("geometry.start_pose", start, f"a name from [poses]: {sorted(poses)}")
 
-    def rekey(prefix, error):
-        raise ConfigError(f"{prefix}{error}") from error
-
-    try:
+    # The containment of the joint in its capsule is checked here, in every pose,
+    # and again where a joint is meshed (models.create_mesh).
+    with _rekeyed("geometry."):
         joint = _joint(geometry, poses[start])
-    except ParameterError as error:
-        rekey("geometry.", error)
+        check_contained(joint)
     for pose_name, p in poses.items():
-        try:
-            joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg)
-        except ParameterError as error:
-            rekey(f"poses.{pose_name}.", error)
+        with _rekeyed(f"poses.{pose_name}."):
+            check_contained(joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg))
 
-    growth_table = data.get("growth", {})
-    _only("growth", growth_table, {f.name for f in dataclasses.fields(Growth)})
+    growth_table = _only(
+        "growth", data.get("growth", {}), {f.name for f in dataclasses.fields(Growth)}
+    )
     if "weight_per_MPa" in growth_table and "biological_share" in growth_table:
-        _fail("growth.biological_share", growth_table["biological_share"],
-              "only without growth.weight_per_MPa (the share sets the weight)")
+        _fail(
+            "growth.biological_share",
+            growth_table["biological_share"],
+            "only without growth.weight_per_MPa (the share sets the weight)",
+        )
     share = growth_table.get("biological_share")
     growth = Growth(
-        density=_choice("growth.density", growth_table.get("density", "cubic"), ("cubic", "linear")),
-        weight_per_MPa=_number("growth.weight_per_MPa", growth_table.get("weight_per_MPa", 1.0), 0.0),
-        xi_one_at=_choice("growth.xi_one_at", growth_table.get("xi_one_at", "articular"), ("articular", "far")),
-        biological_share=None if share is None else _number("growth.biological_share", share, 0.0, 1.0, low_open=True),
-        substeps=_whole("growth.substeps", growth_table.get("substeps", Growth.substeps), 1, MAX_SUBSTEPS),
-        max_strain_increment=_number("growth.max_strain_increment",
-                                     growth_table.get("max_strain_increment", Growth.max_strain_increment),
-                                     0.0, 1.0, low_open=True))
-    loading_table = data.get("loading", {})
-    _only("loading", loading_table, {"indentation_mm"})
-    loading = Loading(_number("loading.indentation_mm", loading_table.get("indentation_mm", 0.010),
-                              0.0, joint.gap_mm, low_open=True))
-    return RunConfig(name=name, joint=joint, start_pose=start, poses=poses, phases=tuple(phases),
-                     growth=growth, loading=loading, description=str(data.get("description", "")),
-                     source=source)
+        density=_choice(
+            "growth.density", growth_table.get("density", "cubic"), ("cubic", "linear")
+        ),
+        weight_per_MPa=_number(
+            "growth.weight_per_MPa", growth_table.get("weight_per_MPa", 1.0), 0.0
+        ),
+        xi_one_at=_choice(
+            "growth.xi_one_at", growth_table.get("xi_one_at", "articular"), ("articular", "far")
+        ),
+        biological_share=None
+        if share is None
+        else _number("growth.biological_share", share, 0.0, 1.0, low_open=True),
+        substeps=_whole(
+            "growth.substeps", growth_table.get("substeps", Growth.substeps), 1, MAX_SUBSTEPS
+        ),
+        max_strain_increment=_number(
+            "growth.max_strain_increment",
+            growth_table.get("max_strain_increment", Growth.max_strain_increment),
+            0.0,
+            1.0,
+            low_open=True,
+        ),
+    )
+    loading_table = _only("loading", data.get("loading", {}), {"indentation_mm"})
+    loading = Loading(
+        _number(
+            "loading.indentation_mm",
+            loading_table.get("indentation_mm", 0.010),
+            0.0,
+            joint.gap_mm,
+            low_open=True,
+        )
+    )
+    return RunConfig(
+        name=name,
+        joint=joint,
+        start_pose=start,
+        poses=poses,
+        phases=tuple(phases),
+        growth=growth,
+        loading=loading,
+        solver=_solvers(data.get("solver", {})),
+        description=description,
+        source=source,
+    )
 
 
 RUNS_FOLDER = pathlib.Path(__file__).parent
@@ -270,7 +432,9 @@ def load(name_or_path: str | pathlib.Path) -> RunConfig:
         path = RUNS_FOLDER / f"{path}.toml"
     if not path.is_file():
         known = sorted(p.stem for p in RUNS_FOLDER.glob("*.toml"))
-        raise ConfigError(f"configuration {str(name_or_path)!r} not found: allowed a path or one of {known}")
+        raise ConfigError(
+            f"configuration {str(name_or_path)!r} not found: allowed a path or one of {known}"
+        )
     with open(path, "rb") as f:
         try:
             data = tomllib.load(f)

@@ -16,6 +16,7 @@ from mpi4py import MPI
 
 import models
 from models import Body, Surface
+from models.parallel import owned_tags
 from runs.pictures import gather_grid, render_bodies
 
 CONFIGURATIONS = {
@@ -42,12 +43,16 @@ def counts(jm: models.JointMesh) -> dict[str, int]:
     """Global numbers of cells per body and facets per surface."""
     comm = jm.mesh.comm
     cells = {b.name.lower(): comm.allreduce(int(np.sum(jm.cell_tags.values == b))) for b in Body}
-    facets = {s.name.lower(): comm.allreduce(int(np.sum(jm.facet_tags.values == s))) for s in Surface}
+    facets = {
+        s.name.lower(): comm.allreduce(int(np.sum(jm.facet_tags.values == s))) for s in Surface
+    }
     return cells | facets
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/meshes"))
     parser.add_argument("--level", default="default", choices=sorted(models.MeshSize.LEVELS))
     args = parser.parse_args()
@@ -65,24 +70,37 @@ def main() -> None:
         write_mesh(jm, args.out / f"{name}.xdmf")
         tdim = jm.mesh.topology.dim
         body = np.zeros(jm.mesh.topology.index_map(tdim).size_local, dtype=np.int32)
-        owned_tags = jm.cell_tags.indices < len(body)
-        body[jm.cell_tags.indices[owned_tags]] = jm.cell_tags.values[owned_tags]
+        cells, values = owned_tags(jm.cell_tags, jm.mesh)
+        body[cells] = values
         grid = gather_grid(jm.mesh, {"body": body})
         owned = comm.gather(len(body), root=0)
         numbers = counts(jm)
         if comm.rank == 0:
             render_bodies(grid, args.out / f"{name}.png", name, jm.joint.dim)
             rows.append((name, numbers, owned, seconds))
-            print(f"{name:22s} cells {sum(owned):7d} (per rank {owned}), proximal {numbers['proximal']}, "
-                  f"distal {numbers['distal']}, capsule {numbers['capsule']}, meshed in {seconds:.1f} s",
-                  flush=True)
+            print(
+                f"{name:22s} cells {sum(owned):7d} (per rank {owned}), "
+                f"proximal {numbers['proximal']}, distal {numbers['distal']}, "
+                f"capsule {numbers['capsule']}, meshed in {seconds:.1f} s",
+                flush=True,
+            )
     if comm.rank == 0:
         keys = list(rows[0][1])
         with open(args.out / "summary.csv", "w") as f:
             f.write(",".join(["name", "ranks", "cells_per_rank", *keys, "mesh_seconds"]) + "\n")
             for name, numbers, owned, seconds in rows:
-                f.write(",".join([name, str(comm.size), "/".join(map(str, owned)),
-                                  *(str(numbers[k]) for k in keys), f"{seconds:.2f}"]) + "\n")
+                f.write(
+                    ",".join(
+                        [
+                            name,
+                            str(comm.size),
+                            "/".join(map(str, owned)),
+                            *(str(numbers[k]) for k in keys),
+                            f"{seconds:.2f}",
+                        ]
+                    )
+                    + "\n"
+                )
         print(f"wrote {len(rows)} meshes and pictures to {args.out}/")
 
 

@@ -26,14 +26,14 @@ from mpi4py import MPI
 
 from models import Body, Frame, Surface
 from models.mesh import entity_nodes
-from models.tags import ARTICULAR
+from models.parallel import owned
+from models.tags import ARTICULAR, FAR_END, tagged
 from runs.profiles import ProfileMeasures, ProfileParameters, surface_profile
 
-FAR_END = {Body.PROXIMAL: Surface.PROXIMAL_FIXED, Body.DISTAL: Surface.DISTAL_LOADED}
 
-
-def _facets(facet_tags, tags) -> np.ndarray:
-    return facet_tags.indices[np.isin(facet_tags.values, [int(t) for t in tags])]
+def _owned_facets(mesh, facet_tags, tag) -> np.ndarray:
+    """The owned facets tagged `tag`: each facet once over the ranks."""
+    return owned(tagged(facet_tags, tag), mesh.topology.index_map(mesh.topology.dim - 1))
 
 
 def _corners(mesh, facets: np.ndarray) -> np.ndarray:
@@ -49,9 +49,7 @@ def sagittal_outline(mesh, facet_tags, surface: Surface) -> np.ndarray:
     """Points (x, z) of a surface's section by the sagittal plane y = 0, on
     every rank. In 2D the surface is its own section."""
     tdim = mesh.topology.dim
-    facets = _facets(facet_tags, [surface])
-    facets = facets[facets < mesh.topology.index_map(tdim - 1).size_local]
-    corners = _corners(mesh, facets)
+    corners = _corners(mesh, _owned_facets(mesh, facet_tags, surface))
     if tdim == 2:
         return _gather(mesh.comm, corners[:, :, :2], 2)
     points = []
@@ -71,10 +69,8 @@ def sagittal(v: np.ndarray) -> np.ndarray:
 
 def far_end_centre(mesh, facet_tags, body: Body) -> np.ndarray:
     """Mean of the far-end facet vertices (gdim components), on every rank."""
-    tdim, gdim = mesh.topology.dim, mesh.geometry.dim
-    facets = _facets(facet_tags, [FAR_END[body]])
-    facets = facets[facets < mesh.topology.index_map(tdim - 1).size_local]
-    x = _corners(mesh, facets)[:, :, :gdim]
+    gdim = mesh.geometry.dim
+    x = _corners(mesh, _owned_facets(mesh, facet_tags, FAR_END[body]))[:, :, :gdim]
     total = mesh.comm.allreduce(x.reshape(-1, gdim).sum(axis=0), op=MPI.SUM)
     count = mesh.comm.allreduce(x.shape[0] * x.shape[1], op=MPI.SUM)
     return total / count
@@ -90,8 +86,15 @@ class RudimentShape:
     profiles: dict[str, ProfileMeasures]  # by plane: "sagittal" (and "frontal" in 3D)
 
 
-def rudiment_shape(mesh, cell_tags, facet_tags, body: Body, frame: Frame, radius_mm: float,
-                   params: ProfileParameters = ProfileParameters()) -> RudimentShape:
+def rudiment_shape(
+    mesh,
+    cell_tags,
+    facet_tags,
+    body: Body,
+    frame: Frame,
+    radius_mm: float,
+    params: ProfileParameters = ProfileParameters(),
+) -> RudimentShape:
     """The shape numbers of one rudiment (collective over the mesh's ranks).
 
     Args:
@@ -109,14 +112,22 @@ def rudiment_shape(mesh, cell_tags, facet_tags, body: Body, frame: Frame, radius
     nodes = np.unique(mesh.geometry.dofmap[cells])
     x = mesh.geometry.x[nodes][:, [0, 2] if gdim == 3 else [0, 1]]
     s, t = (x - origin) @ axis, (x - origin) @ lateral
-    extent = lambda v: comm.allreduce(v.max(initial=-np.inf), op=MPI.MAX) - comm.allreduce(
-        v.min(initial=np.inf), op=MPI.MIN)
+
+    def extent(v):
+        return comm.allreduce(v.max(initial=-np.inf), op=MPI.MAX) - comm.allreduce(
+            v.min(initial=np.inf), op=MPI.MIN
+        )
+
     tip = comm.allreduce(s.min(initial=np.inf), op=MPI.MIN)
 
     planes = ("sagittal", "frontal") if gdim == 3 else ("sagittal",)
     far = far_end_centre(mesh, facet_tags, body)
-    profiles = {plane: surface_profile(mesh, facet_tags, ARTICULAR[body], far, frame.axis, radius_mm,
-                                       params, plane) for plane in planes}
+    profiles = {
+        plane: surface_profile(
+            mesh, facet_tags, ARTICULAR[body], far, frame.axis, radius_mm, params, plane
+        )
+        for plane in planes
+    }
 
     # Volumes by UFL over the body, split by the sign of x, near the tip. The
     # positions enter as Constants, so that the form compiles once for all steps.
@@ -130,7 +141,9 @@ def rudiment_shape(mesh, cell_tags, facet_tags, body: Body, frame: Frame, radius
     dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)
 
     def integral(expr):
-        return comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(expr * dx(int(body)))), op=MPI.SUM)
+        return comm.allreduce(
+            dolfinx.fem.assemble_scalar(dolfinx.fem.form(expr * dx(int(body)))), op=MPI.SUM
+        )
 
     return RudimentShape(
         volume_mm3=integral(1.0),

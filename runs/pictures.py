@@ -51,20 +51,38 @@ def render_bodies(grid, path: pathlib.Path, title: str, dim: int) -> None:
     plane; 2D: with the capsule translucent) and the MPI partition."""
     import pyvista
 
-    shown = grid if dim == 2 else grid.clip(normal="y", origin=(0, 0, 0), invert=False, crinkle=True)
+    shown = (
+        grid if dim == 2 else grid.clip(normal="y", origin=(0, 0, 0), invert=False, crinkle=True)
+    )
     plotter = pyvista.Plotter(off_screen=True, shape=(1, 2), window_size=(1600, 800))
     for column, (field, cmap) in enumerate((("body", "Set2"), ("rank", "coolwarm"))):
         plotter.subplot(0, column)
         body = np.asarray(shown.cell_data["body"])
         rudiments = shown.extract_cells(np.flatnonzero(body != 3))
-        plotter.add_mesh(rudiments, scalars=field, cmap=cmap, show_edges=True, edge_color="dimgray",
-                         line_width=0.3, categories=True, show_scalar_bar=True,
-                         scalar_bar_args={"title": field, "n_labels": 0 if field == "body" else 2})
+        plotter.add_mesh(
+            rudiments,
+            scalars=field,
+            cmap=cmap,
+            show_edges=True,
+            edge_color="dimgray",
+            line_width=0.3,
+            categories=True,
+            show_scalar_bar=True,
+            scalar_bar_args={"title": field, "n_labels": 0 if field == "body" else 2},
+        )
         # In 3D the capsule would hide the section; it is drawn in 2D only.
         if dim == 2 and np.any(body == 3):
             capsule = shown.extract_cells(np.flatnonzero(body == 3))
-            plotter.add_mesh(capsule, scalars=field, cmap=cmap, opacity=0.2, show_edges=True,
-                             edge_color="gray", line_width=0.2, show_scalar_bar=False)
+            plotter.add_mesh(
+                capsule,
+                scalars=field,
+                cmap=cmap,
+                opacity=0.2,
+                show_edges=True,
+                edge_color="gray",
+                line_width=0.2,
+                show_scalar_bar=False,
+            )
         plotter.add_text(f"{title}: {field}", font_size=11)
         if dim == 2:
             plotter.view_xy()

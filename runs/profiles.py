@@ -22,7 +22,6 @@ at the midline (where the curve crosses t = 0) and grows towards +t.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,14 +31,9 @@ from scipy.spatial import cKDTree
 
 from models import Surface
 from models.mesh import entity_nodes
+from models.validation import number, positive, whole
 
 MIN_FIT_POINTS = 4  # a circle has 3 parameters: one more point leaves a residual
-
-
-def _number(key: str, value, ok, allowed: str) -> None:
-    real = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
-    if not (real and ok(value)):
-        raise ValueError(f"{key} = {value!r} is out of range: allowed {allowed}")
 
 
 @dataclass(frozen=True)
@@ -57,9 +51,8 @@ class ProfileParameters:
 
     def __post_init__(self):
         for key in ("fit_width_fraction", "chord_width_fraction"):
-            _number(f"profile.{key}", getattr(self, key), lambda v: 0 < v <= 2, "(0, 2]")
-        _number("profile.samples", self.samples,
-                lambda v: isinstance(v, numbers.Integral) and v >= 5, "integers >= 5")
+            number(f"profile.{key}", getattr(self, key), 0.0, 2.0, low_open=True)
+        whole("profile.samples", self.samples, 5)
 
 
 # -- The section: one ordered polyline, the same on any number of ranks -------------------
@@ -389,7 +382,7 @@ def measure_profile(t: np.ndarray, h: np.ndarray, radius_mm: float,
             window on either side of the midline, does not span the chord,
             or the curve has fewer than 4 points.
     """
-    _number("radius_mm", radius_mm, lambda v: v > 0, "> 0")
+    positive("radius_mm", radius_mm)
     curve = _Curve(t, h)
     b = params.fit_width_fraction * radius_mm / 2
     lo, hi = curve.arc[0] + b, curve.arc[-1] - b

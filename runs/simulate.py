@@ -15,17 +15,20 @@ The output folder holds config.toml and versions.json (what ran), metrics.csv
 (one row a step), fields/step-NNNN/ (XDMF for ParaView), checkpoint/ and
 state.json. Each step starts from the checkpoint on disk, so `--resume`
 after an interruption computes what an uninterrupted run does.
+
+A bad configuration, a failed solve, a missing or unreadable checkpoint and a
+Gmsh failure stop the run with `error: ...` and exit code 2 on every rank:
+work done on rank 0 alone (Gmsh, the files) reports its failures to all ranks
+(models/parallel.py), so none is left waiting.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import io
+import dataclasses
 import json
 import math
 import pathlib
-import shutil
 import sys
 import time
 import traceback
@@ -39,26 +42,32 @@ from scipy.spatial import cKDTree
 
 import models
 from growth.density import DensityParameters, set_density
-from growth.eigenstrain import EigenstrainParameters, GrowthProblem
+from growth.eigenstrain import GrowthProblem
 from growth.law import GrowthLawParameters, Phase, biological_share, growth_rates
-from growth.realign import approach_distance, body_nodes, move_rigidly, realign
-from growth.warp import QualityParameters, mean_ratio, orientation, warp
-from models import Body, Surface
+from growth.realign import approach_distance, realign
+from growth.warp import mean_ratio, orientation, warp
+from models import Body, MeshError, ParameterError, Surface
 from models.layout import pose_motion
-from models.tags import PROXIMAL_CONTACT
+from models.parallel import on_rank
+from models.rigid import body_nodes, move, surface_vertices
+from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS
 from runs import checkpoint, report
+from runs.atomic import WriteError, replace_atomically, write_text_atomically
 from runs.config import ConfigError, RunConfig, load
+from runs.metrics import columns, read_metrics, write_metrics, write_profiles
 from runs.morphometrics import far_end_centre, rudiment_shape
 from runs.zones import initial_mesh, remesh_run
 from solvers.contact import ActiveSetError, ContactSolver
 from solvers.linear import KrylovError
-from solvers.loading import bring_into_contact, facet_vertices
-
-RUDIMENTS = (Body.PROXIMAL, Body.DISTAL)
+from solvers.loading import bring_into_contact
 
 
 class RunError(RuntimeError):
     """The run cannot go on; the message says where and why."""
+
+
+# What stops a run with `error: ...` and exit code 2: each is raised on every rank alike.
+NAMED_ERRORS = (ParameterError, RunError, MeshError, checkpoint.CheckpointError, WriteError)
 
 
 @dataclass
@@ -81,32 +90,58 @@ class Pose:
 PEAK_BAND_OF_RADIUS = 0.25  # near_mm of Pose, in rudiment radii
 
 
-def _peak_near(sigma_h, points: np.ndarray, near_mm: float) -> float:
+def _peak_near(sigma_h: dolfinx.fem.Function, points: np.ndarray, near_mm: float) -> float:
     """Largest compression at the owned nodes within near_mm of any of `points`
     (the same on every rank), on every rank; 0 where none is near."""
     comm = sigma_h.function_space.mesh.comm
-    owned = sigma_h.function_space.dofmap.index_map.size_local
+    n_owned = sigma_h.function_space.dofmap.index_map.size_local
     if len(points) == 0:
         return 0.0
-    x = sigma_h.function_space.tabulate_dof_coordinates()[:owned, : points.shape[1]]
+    x = sigma_h.function_space.tabulate_dof_coordinates()[:n_owned, : points.shape[1]]
     distance, _ = cKDTree(points).query(x, distance_upper_bound=near_mm)
-    near = sigma_h.x.array[:owned][np.isfinite(distance)]
+    near = sigma_h.x.array[:n_owned][np.isfinite(distance)]
     return -comm.allreduce(float(near.min(initial=0.0)), op=MPI.MIN)
 
 
 def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) -> Pose:
-    """Solve the contact problem of one pose; the mesh is left as it was."""
+    """Solve the contact problem of one pose with the run's solver parameters; the
+    mesh is left as it was.
+
+    Args:
+        jm: the joint's mesh, in the start pose.
+        config: the run.
+        pose: the name of the pose.
+        label: names the pose in errors.
+
+    Returns:
+        What the pose gave.
+    """
     mesh = jm.mesh
     x0 = mesh.geometry.x.copy()
     try:
         Q, t = pose_motion(config.joint, config.joint_at(pose))
-        move_rigidly(mesh, body_nodes(mesh, jm.cell_tags, Body.DISTAL), Q, t)
+        move(mesh, body_nodes(mesh, jm.cell_tags, Body.DISTAL), Q, t)
         direction = -models.layout(config.joint_at(pose))[Body.DISTAL].axis
-        bring_into_contact(mesh, jm.cell_tags, jm.facet_tags, Body.DISTAL, Surface.DISTAL_ARTICULAR,
-                           PROXIMAL_CONTACT, direction)
-        solver = ContactSolver(mesh, jm.cell_tags, jm.facet_tags, {b: models.CARTILAGE for b in RUDIMENTS},
-                               [(Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT)],
-                               Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
+        bring_into_contact(
+            mesh,
+            jm.cell_tags,
+            jm.facet_tags,
+            Body.DISTAL,
+            Surface.DISTAL_ARTICULAR,
+            PROXIMAL_CONTACT,
+            direction,
+        )
+        solver = ContactSolver(
+            mesh,
+            jm.cell_tags,
+            jm.facet_tags,
+            {b: models.CARTILAGE for b in RUDIMENTS},
+            [(Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT)],
+            FAR_END[Body.PROXIMAL],
+            FAR_END[Body.DISTAL],
+            parameters=config.solver.contact,
+            linear_parameters=config.solver.linear,
+        )
         try:
             result = solver.solve_past_touch(direction, config.loading.indentation_mm, label=label)
         except (ActiveSetError, KrylovError) as error:
@@ -118,26 +153,37 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
         if not result.contact_area_mm2 > 0:
             # The indentation is imposed: no contact means the bodies passed through each
             # other unseen (a contact zone narrower than the spacing of the quadrature points).
-            raise RunError(f"{label}: no contact found after pressing {config.loading.indentation_mm} mm past "
-                           "first touch; the contact zone falls between the contact points: refine the mesh "
-                           f"(geometry.mesh, now {config.joint.mesh.size_mm} mm)")
+            raise RunError(
+                f"{label}: no contact found after pressing {config.loading.indentation_mm} mm past "
+                "first touch; the contact zone falls between the contact points: refine the mesh "
+                f"(geometry.mesh, now {config.joint.mesh.size_mm} mm)"
+            )
         sigma = result.sigma_h.x.array.copy()
-        owned = result.sigma_h.function_space.dofmap.index_map.size_local
-        peak = -mesh.comm.allreduce(float(sigma[:owned].min(initial=0.0)), op=MPI.MIN)
+        n_owned = result.sigma_h.function_space.dofmap.index_map.size_local
+        peak = -mesh.comm.allreduce(float(sigma[:n_owned].min(initial=0.0)), op=MPI.MIN)
         near_mm = PEAK_BAND_OF_RADIUS * config.joint.rudiment.radius_mm
         pressed = np.concatenate(mesh.comm.allgather(solver.pairs.centre[result.pressure_mpa > 0]))
-        ends = facet_vertices(mesh, jm.facet_tags, (Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED))
+        ends = surface_vertices(mesh, jm.facet_tags, tuple(FAR_END.values()))
         ends = ends.reshape(-1, mesh.geometry.dim)
-        return Pose(sigma, 1e3 * float(np.linalg.norm(result.contact_force)), peak,
-                    _peak_near(result.sigma_h, pressed, near_mm), _peak_near(result.sigma_h, ends, near_mm),
-                    result.contact_area_mm2, result.active_set_iterations, int(sum(result.krylov_iterations)))
+        return Pose(
+            sigma,
+            1e3 * float(np.linalg.norm(result.contact_force)),
+            peak,
+            _peak_near(result.sigma_h, pressed, near_mm),
+            _peak_near(result.sigma_h, ends, near_mm),
+            result.contact_area_mm2,
+            result.active_set_iterations,
+            int(sum(result.krylov_iterations)),
+        )
     finally:
         mesh.geometry.x[:] = x0
 
 
-def current_frame(jm: models.JointMesh, body: Body, frame0: models.Frame) -> tuple[np.ndarray, np.ndarray, float]:
+def current_frame(
+    jm: models.JointMesh, body: Body, frame0: models.Frame
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Apex, axis and length of a grown rudiment: the axis is the initial one
-    (realignment keeps it), the length runs from the far end to the tip."""
+    (realignment keeps it), the length runs from the far end to the tip (on every rank)."""
     mesh = jm.mesh
     gdim = mesh.geometry.dim
     axis = frame0.axis
@@ -147,47 +193,72 @@ def current_frame(jm: models.JointMesh, body: Body, frame0: models.Frame) -> tup
     return far - length * axis, axis, length
 
 
-def write_fields(path: pathlib.Path, mesh, fields: dict[str, np.ndarray], W, time_steps: float) -> None:
+def write_fields(
+    path: pathlib.Path,
+    mesh: dolfinx.mesh.Mesh,
+    fields: dict[str, np.ndarray],
+    W: dolfinx.fem.FunctionSpace,
+    time_steps: float,
+) -> None:
     """The (sub-)step's nodal fields, atomically, as one XDMF file per step folder,
-    stamped with the growth time in steps."""
+    stamped with the growth time in steps (collective)."""
+
     def write(tmp: pathlib.Path):
-        if mesh.comm.rank == 0:
-            tmp.mkdir(parents=True)
-        mesh.comm.barrier()
+        on_rank(mesh.comm, 0, lambda: tmp.mkdir(parents=True), WriteError, f"cannot create {tmp}")
         with dolfinx.io.XDMFFile(mesh.comm, str(tmp / "fields.xdmf"), "w") as xdmf:
             xdmf.write_mesh(mesh)
             for name, values in fields.items():
                 f = dolfinx.fem.Function(W, name=name)
                 f.x.array[:] = values
                 xdmf.write_function(f, float(time_steps))
-        mesh.comm.barrier()
 
-    tmp = path.with_name(f".{path.name}.partial")
-    if mesh.comm.rank == 0 and tmp.exists():
-        shutil.rmtree(tmp)
-    write(tmp)
-    if mesh.comm.rank == 0:
-        if path.exists():
-            shutil.rmtree(path)
-        tmp.rename(path)
-    mesh.comm.barrier()
+    replace_atomically(write, path, mesh.comm)
 
 
-def calibrated_weight(cd, sigmas, phase: Phase, cell_tags, share: float) -> float:
+def density_field(
+    jm: models.JointMesh, frames0: dict, params: DensityParameters
+) -> dolfinx.fem.Function:
+    """The chondrocyte density Cd of both rudiments in their current shape, a P1 field.
+
+    Args:
+        jm: the joint's mesh.
+        frames0: the rudiments' initial frames (their axes).
+        params: the density law.
+    """
+    W = dolfinx.fem.functionspace(jm.mesh, ("Lagrange", 1))
+    cd = dolfinx.fem.Function(W, name="Cd")
+    for body in RUDIMENTS:
+        apex, axis, length = current_frame(jm, body, frames0[body])
+        set_density(cd, jm.cell_tags, int(body), apex, axis, length, params)
+    return cd
+
+
+def calibrated_weight(
+    cd: dolfinx.fem.Function,
+    sigmas: list,
+    phase: Phase,
+    cell_tags: dolfinx.mesh.MeshTags,
+    share: float,
+) -> float:
     """The weight w that gives both rudiments together the biological share
     `share`: with B = int |eps_b| and M = int |eps_m| at w = 1, the share is
     B / (B + w M)."""
     unit = growth_rates(cd, sigmas, phase, GrowthLawParameters(weight_per_MPa=1.0))
     mesh = cd.function_space.mesh
     dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)(tuple(int(b) for b in RUDIMENTS))
-    B, M = (mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(abs(f) * dx)), op=MPI.SUM)
-            for f in (unit.biological, unit.mechanical))
+    B, M = (
+        mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(abs(f) * dx)), op=MPI.SUM)
+        for f in (unit.biological, unit.mechanical)
+    )
     if not M > 0:
-        raise RunError("growth.biological_share cannot be met: the first loaded step has no mechanical stimulus")
+        raise RunError(
+            "growth.biological_share cannot be met: the first loaded step has no mechanical "
+            "stimulus"
+        )
     return B * (1 - share) / (share * M)
 
 
-def shape_columns(jm: models.JointMesh, frames0, radius0: float) -> tuple[dict, list[dict]]:
+def shape_columns(jm: models.JointMesh, frames0: dict, radius0: float) -> tuple[dict, list[dict]]:
     """The metrics of the joint's shape, and its articular profiles as CSV rows."""
     row, profile_rows = {}, []
     for body in RUDIMENTS:
@@ -195,72 +266,46 @@ def shape_columns(jm: models.JointMesh, frames0, radius0: float) -> tuple[dict, 
         frame = models.Frame(apex, axis, length, frames0[body].radius_mm, frames0[body].shape)
         shape = rudiment_shape(jm.mesh, jm.cell_tags, jm.facet_tags, body, frame, radius0)
         name = body.name.lower()
-        row.update({f"{name}_volume_mm3": shape.volume_mm3, f"{name}_length_mm": shape.length_mm,
-                    f"{name}_width_mm": shape.width_mm, f"{name}_posterior_mm3": shape.posterior_epiphysis_mm3,
-                    f"{name}_anterior_mm3": shape.anterior_epiphysis_mm3})
+        row.update(
+            {
+                f"{name}_volume_mm3": shape.volume_mm3,
+                f"{name}_length_mm": shape.length_mm,
+                f"{name}_width_mm": shape.width_mm,
+                f"{name}_posterior_mm3": shape.posterior_epiphysis_mm3,
+                f"{name}_anterior_mm3": shape.anterior_epiphysis_mm3,
+            }
+        )
         for plane, profile in shape.profiles.items():
             prefix = name if plane == "sagittal" else f"{name}_{plane}"
-            row.update({f"{prefix}_curvature_per_mm": profile.midline_curvature_per_mm,
-                        f"{prefix}_depth_um": profile.midline_depth_um,
-                        # To the picometre: a fit of an exact arc leaves a residual of round-off,
-                        # whose last digits would follow the memory layout, not the shape.
-                        f"{prefix}_fit_residual_um": round(profile.midline_residual_um, 6),
-                        f"{prefix}_fit_width_mm": profile.midline_fit_width_mm})
+            row.update(
+                {
+                    f"{prefix}_curvature_per_mm": profile.midline_curvature_per_mm,
+                    f"{prefix}_depth_um": profile.midline_depth_um,
+                    # To the picometre: a fit of an exact arc leaves a residual of round-off,
+                    # whose last digits would follow the memory layout, not the shape.
+                    f"{prefix}_fit_residual_um": round(profile.midline_residual_um, 6),
+                    f"{prefix}_fit_width_mm": profile.midline_fit_width_mm,
+                }
+            )
             profile_rows += profile.rows(body=name, plane=plane)
     return row, profile_rows
 
 
-def write_profiles(path: pathlib.Path, rows: list[dict]) -> None:
-    """One CSV of the articular profiles of one (sub-)step, for plotting."""
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in row.items()})
-    checkpoint.write_text_atomically(path, buffer.getvalue())
-
-
-def columns(config: RunConfig) -> list[str]:
-    poses = [p for p in config.poses]
-    cols = ["step", "substep", "time_steps", "phase"]
-    for p in poses:
-        cols += [f"pose_{p}_force_mN", f"pose_{p}_peak_compression_MPa", f"pose_{p}_peak_contact_MPa",
-                 f"pose_{p}_peak_support_MPa", f"pose_{p}_contact_area_mm2",
-                 f"pose_{p}_active_set_iterations", f"pose_{p}_krylov_iterations"]
-    for b in RUDIMENTS:
-        n = b.name.lower()
-        cols += [f"{n}_volume_mm3", f"{n}_length_mm", f"{n}_width_mm", f"{n}_posterior_mm3",
-                 f"{n}_anterior_mm3", f"{n}_biological_share"]
-        for prefix in [n] + ([f"{n}_frontal"] if config.joint.dim == 3 else []):
-            cols += [f"{prefix}_curvature_per_mm", f"{prefix}_depth_um", f"{prefix}_fit_residual_um",
-                     f"{prefix}_fit_width_mm"]
-    return cols + ["weight_per_MPa", "max_strain_increment", "min_quality", "remeshed", "contact_s", "growth_s", "remesh_s", "output_s", "wall_s"]
-
-
-def write_metrics(path: pathlib.Path, cols: list[str], rows: list[dict]) -> None:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=cols, restval="", lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in row.items()})
-    checkpoint.write_text_atomically(path, buffer.getvalue())
-
-
-def read_metrics(path: pathlib.Path) -> list[dict]:
-    if not path.is_file():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def versions() -> dict:
+    """The versions of the stack the run used, and its number of ranks."""
     import basix
     import gmsh
     import petsc4py
     import ufl
 
-    return {"dolfinx": dolfinx.__version__, "basix": basix.__version__, "ufl": ufl.__version__,
-            "petsc4py": petsc4py.__version__, "gmsh": gmsh.__version__, "mpi_ranks": MPI.COMM_WORLD.size}
+    return {
+        "dolfinx": dolfinx.__version__,
+        "basix": basix.__version__,
+        "ufl": ufl.__version__,
+        "petsc4py": petsc4py.__version__,
+        "gmsh": gmsh.__version__,
+        "mpi_ranks": MPI.COMM_WORLD.size,
+    }
 
 
 def _progress(step: int, substep: int, n: int) -> int:
@@ -277,30 +322,67 @@ def _mesh_name(folder: str, step: int, substep: int, n: int) -> str:
     return f"{folder}/step-{step:04d}" + ("" if substep == n else f".{substep}")
 
 
-def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: int | None = None,
-        comm: MPI.Comm = MPI.COMM_WORLD) -> list[dict]:
-    """Run (or resume) `config` into the folder `out`; returns the metrics rows."""
+def _config_text(config: RunConfig) -> str:
+    """What config.toml records: the file as written, and what the run overrode of it."""
+    if not config.source:
+        return json.dumps(config.name)
+    text = config.source.read_text()
+    written = load(config.source)
+    for part in ("mesh", "growth", "solver"):
+        value = config.joint.mesh if part == "mesh" else getattr(config, part)
+        if value != (written.joint.mesh if part == "mesh" else getattr(written, part)):
+            text += f"\n# run with the {part} overridden: {value}\n"
+    return text
+
+
+def run(
+    config: RunConfig,
+    out: pathlib.Path,
+    resume: bool = False,
+    stop_after: int | None = None,
+    comm: MPI.Comm = MPI.COMM_WORLD,
+) -> list[dict]:
+    """Run (or resume) `config` into the folder `out` (collective).
+
+    Args:
+        config: the simulation.
+        out: its folder.
+        resume: go on from the last completed (sub-)step of a run in `out`.
+        stop_after: stop after this step (None: run them all).
+        comm: the ranks.
+
+    Returns:
+        The metrics rows.
+
+    Raises:
+        One of NAMED_ERRORS, the same on every rank.
+    """
     if config.joint.capsule is not None:
-        raise ConfigError("geometry.capsule = true is out of range: allowed false (the mechanics do not "
-                          "include rudiment-capsule contact yet)")
+        raise ConfigError(
+            "geometry.capsule = true is out of range: allowed false (the mechanics do not "
+            "include rudiment-capsule contact yet)"
+        )
     out = pathlib.Path(out)
     state_path, metrics_path = out / "state.json", out / "metrics.csv"
     state = checkpoint.read_state(state_path)
     if state is not None and not resume:
-        raise RunError(f"{out} holds a run ({state['completed_steps']} steps done): pass --resume to go on "
-                       "from its last completed step, or choose another --out")
-    text = config.source.read_text() if config.source else json.dumps(config.name)
-    if config.source and config.joint.mesh != load(config.source).joint.mesh:
-        text += f"\n# run with the mesh overridden: {config.joint.mesh}\n"
-    if config.source and config.growth != load(config.source).growth:
-        text += f"\n# run with the growth overridden: {config.growth}\n"
-    if state is not None and (out / "config.toml").read_text() != text:
-        raise RunError(f"{out}/config.toml differs from {config.source}: a resumed run must use its own configuration")
-    if comm.rank == 0:
+        raise RunError(
+            f"{out} holds a run ({state['completed_steps']} steps done): pass --resume to go on "
+            "from its last completed step, or choose another --out"
+        )
+    text = _config_text(config)
+    recorded = out / "config.toml"
+    if state is not None and (not recorded.is_file() or recorded.read_text() != text):
+        raise RunError(
+            f"{recorded} differs from {config.source}: a resumed run must use its own configuration"
+        )
+
+    def make_folders():
         (out / "checkpoint").mkdir(parents=True, exist_ok=True)
         (out / "fields").mkdir(exist_ok=True)
         (out / "profiles").mkdir(exist_ok=True)
-    comm.barrier()
+
+    on_rank(comm, 0, make_folders, RunError, f"cannot create the run's folders in {out}")
 
     frames0 = models.layout(config.joint)
     radius0 = config.joint.rudiment.radius_mm
@@ -313,13 +395,21 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
         checkpoint.save(jm, out / "checkpoint" / "step-0000.msh")
         shape, profiles = shape_columns(jm, frames0, radius0)
         rows = [{"step": 0, "substep": 0, "time_steps": 0.0, "phase": "initial", **shape}]
-        if comm.rank == 0:
+        stack = versions()
+
+        def write_start():
             write_profiles(out / "profiles" / "step-0000.csv", profiles)
-            checkpoint.write_text_atomically(out / "config.toml", text)
-            checkpoint.write_text_atomically(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
+            write_text_atomically(out / "config.toml", text)
+            write_text_atomically(out / "versions.json", json.dumps(stack, indent=2) + "\n")
             write_metrics(metrics_path, cols, rows)
-        state = {"completed_steps": 0, "completed_substeps": 0, "rest_approach_mm": rest_approach,
-                 "mesh": "checkpoint/step-0000.msh"}
+
+        on_rank(comm, 0, write_start, WriteError, f"cannot write the start of the run in {out}")
+        state = {
+            "completed_steps": 0,
+            "completed_substeps": 0,
+            "rest_approach_mm": rest_approach,
+            "mesh": "checkpoint/step-0000.msh",
+        }
         checkpoint.write_state(state_path, state, comm)
     # Rows past the last completed sub-step were written by a run stopped before
     # its state: they are recomputed.
@@ -327,34 +417,45 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
     rows = [r for r in read_metrics(metrics_path) if _row_progress(r, n) <= done]
 
     density = DensityParameters(profile=config.growth.density, xi_one_at=config.growth.xi_one_at)
-    eigen = EigenstrainParameters()
-    quality = QualityParameters()
     last = config.steps if stop_after is None else min(config.steps, stop_after)
     for index in range(done + 1, _progress(last, n, n) + 1):
         step, substep = (index - 1) // n + 1, (index - 1) % n + 1
         started = time.perf_counter()
-        jm = checkpoint.load(config.joint, out / state["mesh"], comm)
+        try:
+            jm = checkpoint.load(config.joint, out / state["mesh"], comm)
+        except checkpoint.CheckpointError as error:
+            raise RunError(
+                f"{config.name} step {step}: cannot start from the last completed step: "
+                f"{error} (--resume needs the files of the run as it left them)"
+            ) from error
         phase = config.phase_of_step(step)
         where = f"{config.name} step {step}" + (f" sub-step {substep}/{n}" if n > 1 else "")
-        row = {"step": step, "substep": substep, "time_steps": step - 1 + substep / n, "phase": phase.kind}
+        row = {
+            "step": step,
+            "substep": substep,
+            "time_steps": step - 1 + substep / n,
+            "phase": phase.kind,
+        }
 
         poses = {}
         for name in phase.poses:
             poses[name] = load_pose(jm, config, name, label=f"{where} pose {name}")
             p = poses[name]
-            row.update({f"pose_{name}_force_mN": p.force_mN, f"pose_{name}_peak_compression_MPa": p.peak_compression_MPa,
-                        f"pose_{name}_peak_contact_MPa": p.peak_contact_MPa,
-                        f"pose_{name}_peak_support_MPa": p.peak_support_MPa,
-                        f"pose_{name}_contact_area_mm2": p.contact_area_mm2,
-                        f"pose_{name}_active_set_iterations": p.active_set_iterations,
-                        f"pose_{name}_krylov_iterations": p.krylov_iterations})
+            row.update(
+                {
+                    f"pose_{name}_force_mN": p.force_mN,
+                    f"pose_{name}_peak_compression_MPa": p.peak_compression_MPa,
+                    f"pose_{name}_peak_contact_MPa": p.peak_contact_MPa,
+                    f"pose_{name}_peak_support_MPa": p.peak_support_MPa,
+                    f"pose_{name}_contact_area_mm2": p.contact_area_mm2,
+                    f"pose_{name}_active_set_iterations": p.active_set_iterations,
+                    f"pose_{name}_krylov_iterations": p.krylov_iterations,
+                }
+            )
         contact_done = time.perf_counter()
 
-        W = dolfinx.fem.functionspace(jm.mesh, ("Lagrange", 1))
-        cd = dolfinx.fem.Function(W, name="Cd")
-        for body in RUDIMENTS:
-            apex, axis, length = current_frame(jm, body, frames0[body])
-            set_density(cd, jm.cell_tags, int(body), apex, axis, length, density)
+        cd = density_field(jm, frames0, density)
+        W = cd.function_space
         sigmas = []
         for name, p in poses.items():
             s = dolfinx.fem.Function(W)
@@ -362,32 +463,47 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
             sigmas.append(s)
         kind = Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC
         if sigmas and config.growth.biological_share is not None and "weight_per_MPa" not in state:
-            state["weight_per_MPa"] = calibrated_weight(cd, sigmas, kind, jm.cell_tags,
-                                                        config.growth.biological_share)
-        law = GrowthLawParameters(weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa),
-                                  dt_steps=1.0 / n)
+            state["weight_per_MPa"] = calibrated_weight(
+                cd, sigmas, kind, jm.cell_tags, config.growth.biological_share
+            )
+        law = GrowthLawParameters(
+            weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa),
+            dt_steps=1.0 / n,
+        )
         row["weight_per_MPa"] = law.weight_per_MPa
         rates = growth_rates(cd, sigmas, kind, law)
         increment = largest_increment(rates.strain, jm.cell_tags)
         row["max_strain_increment"] = increment
         if increment > config.growth.max_strain_increment:
             needed = math.ceil(n * increment / config.growth.max_strain_increment)
-            raise RunError(f"{where}: the largest nodal growth-strain increment is {increment:.3g}, above "
-                           f"growth.max_strain_increment = {config.growth.max_strain_increment}; "
-                           f"growth.substeps = {needed} (now {n}) would keep it under the bound")
+            raise RunError(
+                f"{where}: the largest nodal growth-strain increment is {increment:.3g}, above "
+                f"growth.max_strain_increment = {config.growth.max_strain_increment}; "
+                f"growth.substeps = {needed} (now {n}) would keep it under the bound"
+            )
         for body in RUDIMENTS:
-            row[f"{body.name.lower()}_biological_share"] = biological_share(rates, jm.cell_tags, int(body))
+            row[f"{body.name.lower()}_biological_share"] = biological_share(
+                rates, jm.cell_tags, int(body)
+            )
         fields = {f"sigma_h_{name}_MPa": p.sigma_h for name, p in poses.items()}
         if poses:
             fields["sigma_h_mean_MPa"] = np.mean([p.sigma_h for p in poses.values()], axis=0)
-        fields.update(Cd_per_step=cd.x.array, growth_rate_biological=rates.biological.x.array,
-                      growth_rate_mechanical=rates.mechanical.x.array, growth_strain=rates.strain.x.array)
+        fields.update(
+            Cd_per_step=cd.x.array,
+            growth_rate_biological=rates.biological.x.array,
+            growth_rate_mechanical=rates.mechanical.x.array,
+            growth_strain=rates.strain.x.array,
+        )
         output_started = time.perf_counter()
-        write_fields(out / _mesh_name("fields", step, substep, n), jm.mesh, fields, W, row["time_steps"])
+        write_fields(
+            out / _mesh_name("fields", step, substep, n), jm.mesh, fields, W, row["time_steps"]
+        )
         output_s = time.perf_counter() - output_started
 
         growth_started = time.perf_counter()
-        problem = GrowthProblem(jm.mesh, jm.cell_tags, rates.strain, bodies=RUDIMENTS, params=eigen)
+        problem = GrowthProblem(
+            jm.mesh, jm.cell_tags, rates.strain, bodies=RUDIMENTS, params=config.solver.growth
+        )
         try:
             u = problem.solve()
         except KrylovError as error:
@@ -397,92 +513,152 @@ def run(config: RunConfig, out: pathlib.Path, resume: bool = False, stop_after: 
         reference = jm.mesh.geometry.x.copy()
         reference_orientation = orientation(jm.mesh)
         warp(jm.mesh, u)
-        realign(jm.mesh, jm.cell_tags, jm.facet_tags, reference, rest_direction, state["rest_approach_mm"])
+        realign(
+            jm.mesh,
+            jm.cell_tags,
+            jm.facet_tags,
+            reference,
+            rest_direction,
+            state["rest_approach_mm"],
+        )
         quality_now = mean_ratio(jm.mesh, reference_orientation)
         worst = comm.allreduce(float(quality_now.min(initial=1.0)), op=MPI.MIN)
         if worst <= 0:
             inverted = comm.allreduce(int(np.count_nonzero(quality_now <= 0)), op=MPI.SUM)
-            raise RunError(f"{where}: the growth inverted {inverted} cells (largest growth-strain "
-                           f"increment {increment:.3g}): raise growth.substeps (now {n})")
+            raise RunError(
+                f"{where}: the growth inverted {inverted} cells (largest growth-strain "
+                f"increment {increment:.3g}): raise growth.substeps (now {n})"
+            )
         growth_s = time.perf_counter() - growth_started
 
         remesh_started = time.perf_counter()
-        remeshed = worst < quality.remesh_below
+        remeshed = worst < config.solver.quality.remesh_below
         if remeshed:
             try:
                 jm = remesh_run(jm, config)
-            except Exception as error:
-                raise RunError(f"{where}: remesh failed (worst mean ratio {worst:.3g}): {error}") from error
+            except MeshError as error:  # raised on every rank (Gmsh's failure, told to all)
+                raise RunError(
+                    f"{where}: remesh failed (worst mean ratio {worst:.3g}): {error}"
+                ) from error
         remesh_s = time.perf_counter() - remesh_started
 
         output_started = time.perf_counter()
         shape, profiles = shape_columns(jm, frames0, radius0)
         row.update(shape)
-        if comm.rank == 0:
-            write_profiles(out / (_mesh_name("profiles", step, substep, n) + ".csv"), profiles)
+        profiles_path = out / (_mesh_name("profiles", step, substep, n) + ".csv")
+        on_rank(
+            comm,
+            0,
+            lambda: write_profiles(profiles_path, profiles),
+            WriteError,
+            f"cannot write {profiles_path}",
+        )
         mesh_name = _mesh_name("checkpoint", step, substep, n) + ".msh"
         checkpoint.save(jm, out / mesh_name)
-        row.update(min_quality=worst, remeshed=int(remeshed), contact_s=contact_done - started,
-                   growth_s=growth_s, remesh_s=remesh_s,
-                   output_s=output_s + time.perf_counter() - output_started,
-                   wall_s=time.perf_counter() - started)
+        row.update(
+            min_quality=worst,
+            remeshed=int(remeshed),
+            contact_s=contact_done - started,
+            growth_s=growth_s,
+            remesh_s=remesh_s,
+            output_s=output_s + time.perf_counter() - output_started,
+            wall_s=time.perf_counter() - started,
+        )
         rows.append(row)
-        if comm.rank == 0:
-            write_metrics(metrics_path, cols, rows)
+        on_rank(
+            comm,
+            0,
+            lambda: write_metrics(metrics_path, cols, rows),
+            WriteError,
+            f"cannot write {metrics_path}",
+        )
         # Written last: a sub-step counts as done only once all of it is on disk.
-        state = dict(state, completed_steps=step if substep == n else step - 1,
-                     completed_substeps=0 if substep == n else substep, mesh=mesh_name)
+        state = dict(
+            state,
+            completed_steps=step if substep == n else step - 1,
+            completed_substeps=0 if substep == n else substep,
+            mesh=mesh_name,
+        )
         checkpoint.write_state(state_path, state, comm)
         if comm.rank == 0:
             forces = ", ".join(f"{n_} {p.force_mN:.3f} mN" for n_, p in poses.items()) or "no load"
-            print(f"[{where}] {phase.kind}: {forces}; "
-                  f"biological share {row['proximal_biological_share']:.3f}/{row['distal_biological_share']:.3f}; "
-                  f"curvature {row['proximal_curvature_per_mm']:.3f}/{row['distal_curvature_per_mm']:.3f} 1/mm; "
-                  f"{row['wall_s']:.1f} s", flush=True)
+            print(
+                f"[{where}] {phase.kind}: {forces}; "
+                f"biological share {row['proximal_biological_share']:.3f}/"
+                f"{row['distal_biological_share']:.3f}; "
+                f"curvature {row['proximal_curvature_per_mm']:.3f}/"
+                f"{row['distal_curvature_per_mm']:.3f} 1/mm; "
+                f"{row['wall_s']:.1f} s",
+                flush=True,
+            )
     if state["completed_steps"] == config.steps:
         report.write(out, config, comm)
     return read_metrics(metrics_path)
 
 
-def largest_increment(strain: dolfinx.fem.Function, cell_tags) -> float:
+def largest_increment(strain: dolfinx.fem.Function, cell_tags: dolfinx.mesh.MeshTags) -> float:
     """max |eps_g| over the rudiments' nodes, on every rank."""
     mesh = strain.function_space.mesh
-    dofs = np.unique(np.concatenate([strain.function_space.dofmap.list[cell_tags.find(int(b))].ravel()
-                                     for b in RUDIMENTS]))
+    dofs = np.unique(
+        np.concatenate(
+            [strain.function_space.dofmap.list[cell_tags.find(int(b))].ravel() for b in RUDIMENTS]
+        )
+    )
     local = float(np.abs(strain.x.array[dofs]).max(initial=0.0))
     return mesh.comm.allreduce(local, op=MPI.MAX)
 
 
 def with_mesh_level(config: RunConfig, level: str) -> RunConfig:
     """The same simulation on another mesh level, under its own name."""
-    import dataclasses
-
     joint = config.joint.replace(mesh=models.MeshSize.level(level))
     return dataclasses.replace(config, name=f"{config.name}-{level}", joint=joint)
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv: list[str] | None = None) -> int:
+    """The command line; returns the exit code (2: a named error, on every rank)."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("config", help="a configuration name from runs/ (e.g. hinge-2d) or a path")
-    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out"),
-                        help="parent folder; the run writes into OUT/<name>")
-    parser.add_argument("--resume", action="store_true", help="continue from the last completed step")
-    parser.add_argument("--stop-after", type=int, default=None, help="stop after this step (for tests)")
-    parser.add_argument("--mesh", choices=sorted(models.MeshSize.LEVELS), default=None,
-                        help="override the configuration's mesh level; the run is named <name>-<level>")
+    parser.add_argument(
+        "--out",
+        type=pathlib.Path,
+        default=pathlib.Path("out"),
+        help="parent folder; the run writes into OUT/<name>",
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue from the last completed step"
+    )
+    parser.add_argument(
+        "--stop-after", type=int, default=None, help="stop after this step (for tests)"
+    )
+    parser.add_argument(
+        "--mesh",
+        choices=sorted(models.MeshSize.LEVELS),
+        default=None,
+        help="override the configuration's mesh level; the run is named <name>-<level>",
+    )
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     try:
         config = load(args.config)
         if args.mesh is not None:
             config = with_mesh_level(config, args.mesh)
-        run(config, args.out / config.name, resume=args.resume, stop_after=args.stop_after, comm=comm)
-    except (ConfigError, RunError) as error:
+        run(
+            config,
+            args.out / config.name,
+            resume=args.resume,
+            stop_after=args.stop_after,
+            comm=comm,
+        )
+    except NAMED_ERRORS as error:
+        # Raised on every rank alike (models/parallel.py): all stop cleanly.
         if comm.rank == 0:
             print(f"error: {error}", flush=True)
         return 2
     except Exception:
-        # An error on one rank only would leave the others waiting forever.
+        # An unforeseen error, perhaps on one rank only, would leave the others
+        # waiting forever in their next collective call: stop them all.
         traceback.print_exc()
         sys.stdout.flush()
         comm.Abort(1)

@@ -35,22 +35,28 @@ coupling of every candidate pair is built once per pairing; each active-set
 iteration then only adds values into allocated entries.
 """
 
+from __future__ import annotations
+
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
+import dolfinx
 import numpy as np
 from dolfinx import fem
 from dolfinx.fem import petsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from models.parallel import owned, owned_tags
+from models.validation import choice, flag, number, positive, whole
 from solvers import linear, pairing
 from solvers.elasticity import Elasticity, dirichlet, displacement_space, rigid_body_modes
 from solvers.stress import HydrostaticStress
 
 
 class ActiveSetError(RuntimeError):
-    pass
+    """The active set did not settle within max_active_set_iterations."""
 
 
 @dataclass(frozen=True)
@@ -80,20 +86,17 @@ class ContactParameters:
     aggregate_bodies_apart: bool = True
 
     def __post_init__(self):
-        checks = {
-            "penalty_factor": (self.penalty_factor > 0, "> 0"),
-            "penetration_rtol": (0 < self.penetration_rtol < 1, "in (0, 1)"),
-            "max_active_set_iterations": (self.max_active_set_iterations >= 1, ">= 1"),
-            "active_set_tolerance": (0 <= self.active_set_tolerance < 1, "in [0, 1)"),
-            "unsettled_rtol": (0 < self.unsettled_rtol < 1, "in (0, 1)"),
-            "quadrature_degree": (1 <= self.quadrature_degree <= 10, "in [1, 10]"),
-            "search_radius_mm": (self.search_radius_mm > 0, "> 0"),
-            "initial_overlap_fraction": (0 <= self.initial_overlap_fraction <= 1, "in [0, 1]"),
-            "displacement_degree": (self.displacement_degree in (1, 2, 3), "in {1, 2, 3}"),
-        }
-        for key, (ok, allowed) in checks.items():
-            if not ok:
-                raise ValueError(f"{key} must be {allowed}, got {getattr(self, key)}")
+        positive("penalty_factor", self.penalty_factor)
+        flag("augmented_lagrangian", self.augmented_lagrangian)
+        number("penetration_rtol", self.penetration_rtol, 0.0, 1.0, low_open=True, high_open=True)
+        whole("max_active_set_iterations", self.max_active_set_iterations, 1)
+        number("active_set_tolerance", self.active_set_tolerance, 0.0, 1.0, high_open=True)
+        number("unsettled_rtol", self.unsettled_rtol, 0.0, 1.0, low_open=True, high_open=True)
+        whole("quadrature_degree", self.quadrature_degree, 1, 10)
+        positive("search_radius_mm", self.search_radius_mm)
+        choice("displacement_degree", self.displacement_degree, (1, 2, 3))
+        number("initial_overlap_fraction", self.initial_overlap_fraction, 0.0, 1.0)
+        flag("aggregate_bodies_apart", self.aggregate_bodies_apart)
 
 
 @dataclass
@@ -121,20 +124,48 @@ def _add_outer(A, dofs, N, scale, chunk=256):
     numbers repeat."""
     n, m = dofs.shape
     for lo in range(0, n, chunk):
-        d, v = dofs[lo:lo + chunk].astype(PETSc.IntType), N[lo:lo + chunk]
-        blocks = scale[lo:lo + chunk, None, None] * v[:, :, None] * v[:, None, :]
+        d, v = dofs[lo : lo + chunk].astype(PETSc.IntType), N[lo : lo + chunk]
+        blocks = scale[lo : lo + chunk, None, None] * v[:, :, None] * v[:, None, :]
         rows = np.arange(0, blocks.size + 1, m, dtype=PETSc.IntType)
-        A.setValuesIJV(rows, np.repeat(d, m, axis=0).ravel(), blocks.ravel(),
-                       addv=PETSc.InsertMode.ADD, rowmap=d.ravel())
+        A.setValuesIJV(
+            rows,
+            np.repeat(d, m, axis=0).ravel(),
+            blocks.ravel(),
+            addv=PETSc.InsertMode.ADD,
+            rowmap=d.ravel(),
+        )
 
 
 class ContactSolver:
     """Elastic bodies in one mesh, clamped on one surface, displaced on another,
     in frictionless contact across the given (slave tag, master tag) pairs. A master
-    may be a tuple of tags, projected onto as one surface (say, a cap and its shaft)."""
+    may be a tuple of tags, projected onto as one surface (say, a cap and its shaft).
 
-    def __init__(self, mesh, cell_tags, facet_tags, materials, contact_pairs, fixed_tag, loaded_tag,
-                 parameters=ContactParameters(), linear_parameters=linear.LinearSolverParameters()):
+    Args:
+        mesh, cell_tags, facet_tags: the bodies and their surfaces.
+        materials: {cell tag: Material} of the bodies in the mechanics; the
+            cells of other bodies are held at zero.
+        contact_pairs: [(slave tag, master tag or tags)].
+        fixed_tag: the clamped surface.
+        loaded_tag: the surface whose displacement is imposed.
+        parameters: the contact algorithm's.
+        linear_parameters: the Krylov solver's.
+
+    Call destroy() when done: it frees the PETSc objects and the solver's options.
+    """
+
+    def __init__(
+        self,
+        mesh: dolfinx.mesh.Mesh,
+        cell_tags: dolfinx.mesh.MeshTags,
+        facet_tags: dolfinx.mesh.MeshTags,
+        materials: dict,
+        contact_pairs: list,
+        fixed_tag: int,
+        loaded_tag: int,
+        parameters: ContactParameters = ContactParameters(),
+        linear_parameters: linear.LinearSolverParameters = linear.LinearSolverParameters(),
+    ):
         t0 = time.perf_counter()
         self.parameters = parameters
         self.comm = mesh.comm
@@ -144,11 +175,21 @@ class ContactSolver:
         self.u = fem.Function(self.V, name="displacement")
         self._internal_force = self.elasticity.internal_force(self.u)
         self.stress = HydrostaticStress(self.elasticity, self.u)
-        self.pairs = pairing.concatenate([
-            pairing.pair(self.V, facet_tags, s, m, self.elasticity.young, parameters.quadrature_degree,
-                         parameters.search_radius_mm, parameters.penalty_factor)
-            for s, m in contact_pairs
-        ])
+        self.pairs = pairing.concatenate(
+            [
+                pairing.pair(
+                    self.V,
+                    facet_tags,
+                    s,
+                    m,
+                    self.elasticity.young,
+                    parameters.quadrature_degree,
+                    parameters.search_radius_mm,
+                    parameters.penalty_factor,
+                )
+                for s, m in contact_pairs
+            ]
+        )
         t1 = time.perf_counter()
         self.A = petsc.assemble_matrix(self.elasticity.a)
         self.A.assemble()
@@ -159,7 +200,9 @@ class ContactSolver:
         self.nullspace, self._modes = rigid_body_modes(self.V)
         self.K.setNearNullSpace(self.nullspace)
         self.ksp = linear.create_ksp(self.comm, self.K, linear_parameters, self.V)
-        self._aggregate_apart = parameters.aggregate_bodies_apart and self._bodies_share_a_rank(cell_tags, materials)
+        self._aggregate_apart = parameters.aggregate_bodies_apart and self._bodies_share_a_rank(
+            cell_tags, materials
+        )
         self._prolongators_kept = False
         self.b = self.K.createVecLeft()
         self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)
@@ -167,11 +210,12 @@ class ContactSolver:
         self._idle_rows = self._rows_without_material(cell_tags, materials)
         self.setup_times = {"pairing_s": t1 - t0, "elastic_assembly_s": time.perf_counter() - t1}
 
-    def destroy(self):
-        """Free the PETSc objects now. Dropping the solver is not enough in
-        parallel: petsc4py defers collective destruction, and a run that builds
-        a solver per pose would grow by one solver's memory each time."""
-        for obj in (self.ksp, self.K, self.K0, self.A, self.b, self.nullspace, *self._gap_scatter):
+    def destroy(self) -> None:
+        """Free the PETSc objects and the solver's options now. Dropping the solver is
+        not enough in parallel: petsc4py defers collective destruction, and a run that
+        builds a solver per pose would grow by one solver's memory each time."""
+        linear.destroy(self.ksp)
+        for obj in (self.K, self.K0, self.A, self.b, self.nullspace, *self._gap_scatter):
             obj.destroy()
         self.stress.destroy()
 
@@ -201,9 +245,8 @@ class ContactSolver:
         rigid modes tie both bodies together exactly where they press into each other:
         for the hinge at 45 degrees on 1 rank that took 299 Krylov iterations instead
         of 164 with aggregates formed without the coupling."""
-        n_owned = self.V.mesh.topology.index_map(self.V.mesh.topology.dim).size_local
-        owned = cell_tags.indices < n_owned
-        here = set(np.unique(cell_tags.values[owned]).tolist()) & {int(b) for b in materials}
+        _, values = owned_tags(cell_tags, self.V.mesh)
+        here = set(np.unique(values).tolist()) & {int(b) for b in materials}
         return self.comm.allreduce(len(here) > 1, op=MPI.LOR)
 
     def _prepare_preconditioner(self, bcs, active):
@@ -239,8 +282,7 @@ class ContactSolver:
         with_material = np.concatenate([cell_tags.find(int(t)) for t in materials])
         idle = np.setdiff1d(np.arange(n_cells, dtype=np.int32), with_material)
         imap, bs = self.V.dofmap.index_map, self.V.dofmap.index_map_bs
-        blocks = np.unique(self.V.dofmap.list[idle])
-        blocks = blocks[blocks < imap.size_local]
+        blocks = owned(np.unique(self.V.dofmap.list[idle]), imap)
         return (bs * imap.local_to_global(blocks)[:, None] + np.arange(bs)).ravel()
 
     def _rigid_guess(self, displacement, fraction):
@@ -257,11 +299,17 @@ class ContactSolver:
         scatter = PETSc.Scatter().create(self.u.x.petsc_vec, index, target, None)
         return (scatter, target), inverse.reshape(dofs.shape)
 
-    def gaps(self):
+    def gaps(self) -> np.ndarray:
         """Gaps (facets, points) of the current displacement."""
         scatter, target = self._gap_scatter
-        scatter.scatter(self.u.x.petsc_vec, target, addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        u = target.getArray(readonly=True)[self._gap_index] if self._gap_index.size else np.zeros(self.pairs.dofs.shape)
+        scatter.scatter(
+            self.u.x.petsc_vec, target, addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD
+        )
+        u = (
+            target.getArray(readonly=True)[self._gap_index]
+            if self._gap_index.size
+            else np.zeros(self.pairs.dofs.shape)
+        )
         return self.pairs.gaps(u)
 
     def _assemble(self, active, multiplier):
@@ -284,14 +332,16 @@ class ContactSolver:
         for bc in bcs:
             bc.set(x.x.array)
         imap, bs = self.V.dofmap.index_map, self.V.dofmap.index_map_bs
-        owned = [self._idle_rows]
+        held = [self._idle_rows]
         for bc in bcs:
             dofs = self._owned(bc)
-            owned.append(bs * imap.local_to_global(dofs // bs) + dofs % bs)
-        rows = np.unique(np.concatenate(owned)).astype(PETSc.IntType)
+            held.append(bs * imap.local_to_global(dofs // bs) + dofs % bs)
+        rows = np.unique(np.concatenate(held)).astype(PETSc.IntType)
         self.K.zeroRowsColumns(rows, 1.0, x.x.petsc_vec, self.b)
 
-    def solve(self, load_displacement_mm, label="", monitor=None):
+    def solve(
+        self, load_displacement_mm: np.ndarray, label: str = "", monitor: Callable | None = None
+    ) -> ContactResult:
         """Solve with `load_displacement_mm` (gdim vector) on the loaded surface.
 
         `label` names the load case in the errors raised when the active set does
@@ -319,8 +369,10 @@ class ContactSolver:
                 try:
                     its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
                 except linear.KrylovError as error:
-                    raise linear.KrylovError(f"contact solve of load case {label!r}, active-set "
-                                             f"iteration {iteration}: {error}") from None
+                    raise linear.KrylovError(
+                        f"contact solve of load case {label!r}, active-set "
+                        f"iteration {iteration}: {error}"
+                    ) from None
                 self.ksp.getPC().setReusePreconditioner(True)
                 krylov.append(its)
                 t_assemble, t_solve = t_assemble + dt_assemble, t_solve + dt_solve
@@ -332,21 +384,31 @@ class ContactSolver:
                 trial = multiplier - P.penalty * G
                 # Points join where they would press; they leave only with their whole facet.
                 # Letting single points leave made rim facets cycle between two subsets.
-                outside = multiplier[:, None] - P.penalty[:, None] * g  # pressure a point would take
+                outside = (
+                    multiplier[:, None] - P.penalty[:, None] * g
+                )  # pressure a point would take
                 joining = outside > 0
                 new_active = (active & (pressed & (trial > 0))[:, None]) | joining
                 flips = new_active != active
                 point_pressure = np.where(active, trial[:, None], outside)
-                changed, n_active = (self.comm.allreduce(int(np.count_nonzero(x)), op=MPI.SUM)
-                                     for x in (flips, new_active))
-                changed_load, load = (self.comm.allreduce(float(np.sum(x)), op=MPI.SUM) for x in
-                                      (P.weights * np.abs(point_pressure) * flips,
-                                       P.weights * np.maximum(point_pressure, 0.0) * active))
+                changed, n_active = (
+                    self.comm.allreduce(int(np.count_nonzero(x)), op=MPI.SUM)
+                    for x in (flips, new_active)
+                )
+                changed_load, load = (
+                    self.comm.allreduce(float(np.sum(x)), op=MPI.SUM)
+                    for x in (
+                        P.weights * np.abs(point_pressure) * flips,
+                        P.weights * np.maximum(point_pressure, 0.0) * active,
+                    )
+                )
                 # With multipliers a facet may also be held open; both errors count.
                 gap_error = np.abs(G[pressed]) if p.augmented_lagrangian else -G[pressed]
                 penetration = self.comm.allreduce(float(np.max(gap_error, initial=0.0)), op=MPI.MAX)
                 set_settled = changed_load <= p.active_set_tolerance * load
-                settled = set_settled and (not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale)
+                settled = set_settled and (
+                    not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale
+                )
                 if monitor is not None:
                     monitor(iteration, krylov[-1], changed, n_active, penetration)
                 if rtol > tight:
@@ -359,12 +421,15 @@ class ContactSolver:
                 if settled:
                     break
                 if p.augmented_lagrangian:
-                    multiplier = np.where(pressed & new_active.any(axis=1), np.maximum(trial, 0.0), 0.0)
+                    multiplier = np.where(
+                        pressed & new_active.any(axis=1), np.maximum(trial, 0.0), 0.0
+                    )
                 active = new_active
             else:
                 raise ActiveSetError(
                     f"contact active set did not settle for load case {label!r}: after iteration "
-                    f"{iteration} {changed} points changed state, carrying {changed_load / max(load, 1e-300):.2%} "
+                    f"{iteration} {changed} points changed state, carrying "
+                    f"{changed_load / max(load, 1e-300):.2%} "
                     f"of the load, max penetration {penetration:.3e} mm "
                     f"(allowed {p.penetration_rtol * scale:.3e} mm)"
                 )
@@ -377,11 +442,15 @@ class ContactSolver:
         pressure = np.where(pressed, trial, 0.0)
         result = self._result(pressure, active, W, penetration, iteration, krylov)
         result.active, result.multiplier = active, multiplier
-        result.timings = dict(self.setup_times, assembly_s=t_assemble, solve_s=t_solve,
-                              postprocess_s=time.perf_counter() - t0)
+        result.timings = dict(
+            self.setup_times,
+            assembly_s=t_assemble,
+            solve_s=t_solve,
+            postprocess_s=time.perf_counter() - t0,
+        )
         return result
 
-    def touch_offset(self, direction):
+    def touch_offset(self, direction: np.ndarray) -> float:
         """How much farther the loaded body must move rigidly along `direction` before
         the gap of one of the paired slave points closes (0 if one already has).
 
@@ -398,7 +467,9 @@ class ContactSolver:
         first = self.comm.allreduce(float(t.min(initial=np.inf)), op=MPI.MIN)
         return max(first, 0.0) if np.isfinite(first) else 0.0
 
-    def solve_past_touch(self, direction, indentation_mm, label=""):
+    def solve_past_touch(
+        self, direction: np.ndarray, indentation_mm: float, label: str = ""
+    ) -> ContactResult:
         """Solve with the loaded end moved `indentation_mm` along `direction` past the
         first touch of the paired points (touch_offset)."""
         d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
@@ -409,8 +480,10 @@ class ContactSolver:
 
     def _conditions(self, load_displacement_mm):
         gdim = self.V.mesh.geometry.dim
-        return [dirichlet(self.V, self.facet_tags, self.fixed_tag, np.zeros(gdim)),
-                dirichlet(self.V, self.facet_tags, self.loaded_tag, load_displacement_mm)]
+        return [
+            dirichlet(self.V, self.facet_tags, self.fixed_tag, np.zeros(gdim)),
+            dirichlet(self.V, self.facet_tags, self.loaded_tag, load_displacement_mm),
+        ]
 
     def _linear_solve(self, bcs, active, multiplier):
         """One linear solve with the active set fixed: (Krylov iterations, assembly s, solve s)."""
@@ -422,7 +495,9 @@ class ContactSolver:
         self.u.x.scatter_forward()
         return its, t1 - t0, time.perf_counter() - t1
 
-    def solve_fixed_set(self, load_displacement_mm, active, multiplier):
+    def solve_fixed_set(
+        self, load_displacement_mm: np.ndarray, active: np.ndarray, multiplier: np.ndarray
+    ) -> tuple[int, float, float]:
         """The linear elastic solve of the system with a given active set, from u = 0 and a fresh
         preconditioner: what one elastic solve of this mesh costs (benchmarks)."""
         self.u.x.array[:] = 0.0
@@ -441,15 +516,27 @@ class ContactSolver:
         force = comm.allreduce(local + np.zeros(self.V.mesh.geometry.dim), op=MPI.SUM)
         area = comm.allreduce(float(contact_measure[pressure > 0].sum()), op=MPI.SUM)
         peak = comm.allreduce(float(pressure.max(initial=0.0)), op=MPI.MAX)
-        return ContactResult(self.u, sigma_h, force, self.reaction(), area, penetration, peak, pressure,
-                             iterations, krylov, dofs=self.V.dofmap.index_map.size_global * self.V.dofmap.index_map_bs)
+        return ContactResult(
+            self.u,
+            sigma_h,
+            force,
+            self.reaction(),
+            area,
+            penetration,
+            peak,
+            pressure,
+            iterations,
+            krylov,
+            dofs=self.V.dofmap.index_map.size_global * self.V.dofmap.index_map_bs,
+        )
 
     def _owned(self, bc):
-        """Owned unrolled dofs of a condition (dof_indices' ghost offset is not in unrolled units)."""
+        """Owned unrolled dofs of a condition (dof_indices' ghost offset is not in
+        unrolled units)."""
         dofs, _ = bc.dof_indices()
-        return dofs[dofs < self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs]
+        return owned(dofs, self.V.dofmap.index_map, self.V.dofmap.index_map_bs)
 
-    def reaction(self):
+    def reaction(self) -> np.ndarray:
         """Force of the support on the clamped surface, from the elastic internal forces."""
         r = petsc.assemble_vector(self._internal_force)
         r.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)

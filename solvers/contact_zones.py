@@ -23,11 +23,13 @@ from models.layout import layout, pose_motion
 from models.mesh import JointMesh
 from models.parameters import Joint
 from models.refinement import Zone
+from models.rigid import body_nodes, move, ray_hits, surface_vertices
 from models.tags import PROXIMAL_CONTACT, Body, Surface
-from solvers.loading import facet_vertices, move_body, ray_hits
 
 
-def _nearest_hits(points: np.ndarray, facets: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _nearest_hits(
+    points: np.ndarray, facets: np.ndarray, d: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Points whose ray along d meets the facets, and the distance to the first facet met
     (a ray may also cross the far side of a body)."""
     index, t = ray_hits(points, facets, d)
@@ -37,8 +39,9 @@ def _nearest_hits(points: np.ndarray, facets: np.ndarray, d: np.ndarray) -> tupl
     return points[hit], first[hit]
 
 
-def touch_zone(jm: JointMesh, start: Joint, pose: Joint, indentation_mm: float,
-               window_mm: float) -> tuple[Zone, Zone]:
+def touch_zone(
+    jm: JointMesh, start: Joint, pose: Joint, indentation_mm: float, window_mm: float
+) -> tuple[Zone, Zone]:
     """The contact zone of one pose on the proximal and on the distal surface.
 
     Args:
@@ -56,20 +59,25 @@ def touch_zone(jm: JointMesh, start: Joint, pose: Joint, indentation_mm: float,
     x0 = mesh.geometry.x.copy()
     try:
         Q, t = pose_motion(start, pose)
-        move_body(mesh, cell_tags, Body.DISTAL, rotation_matrix=Q, shift=t)
+        move(mesh, body_nodes(mesh, cell_tags, Body.DISTAL), Q, t)
         d = -layout(pose)[Body.DISTAL].axis
-        moving = facet_vertices(mesh, facet_tags, Surface.DISTAL_ARTICULAR)
-        fixed = facet_vertices(mesh, facet_tags, PROXIMAL_CONTACT)
+        moving = surface_vertices(mesh, facet_tags, Surface.DISTAL_ARTICULAR)
+        fixed = surface_vertices(mesh, facet_tags, PROXIMAL_CONTACT)
     finally:
         mesh.geometry.x[:] = x0
     forward_at, forward = _nearest_hits(np.unique(moving.reshape(-1, gdim), axis=0), fixed, d)
     backward_at, backward = _nearest_hits(np.unique(fixed.reshape(-1, gdim), axis=0), moving, -d)
     if forward.size == 0:
-        raise ValueError(f"pose {pose.sagittal_deg}/{pose.frontal_deg} deg: the distal surface moving "
-                         f"along {d} never meets the proximal rudiment")
+        raise ValueError(
+            f"pose {pose.sagittal_deg}/{pose.frontal_deg} deg: the distal surface moving "
+            f"along {d} never meets the proximal rudiment"
+        )
     touch = min(forward.min(initial=np.inf), backward.min(initial=np.inf))
-    at = forward_at[np.argmin(forward)] + forward.min() * d if forward.min(initial=np.inf) <= touch \
+    at = (
+        forward_at[np.argmin(forward)] + forward.min() * d
+        if forward.min(initial=np.inf) <= touch
         else backward_at[np.argmin(backward)]
+    )
     # The gap is sampled at the distal vertices, moved to first touch: their rays
     # meet the facing proximal surface first (a proximal vertex's ray may cross its
     # own body before it meets the distal one).
@@ -88,8 +96,13 @@ def touch_zone(jm: JointMesh, start: Joint, pose: Joint, indentation_mm: float,
     return zone(at), zone(distal_at)
 
 
-def contact_zones(jm: JointMesh, start: Joint, poses: list[Joint], indentation_mm: float,
-                  window_fraction: float = 0.4) -> list[Zone]:
+def contact_zones(
+    jm: JointMesh,
+    start: Joint,
+    poses: list[Joint],
+    indentation_mm: float,
+    window_fraction: float = 0.4,
+) -> list[Zone]:
     """The contact zones of every pose on both rudiments (see the module docstring).
 
     Args:

@@ -1,17 +1,28 @@
-"""PETSc Krylov solver set-up.
+"""PETSc Krylov solver set-up, with the options of each solver scoped to it.
 
-Defaults are written into the options database under the solver's prefix
-only where the user has not set the key, so `-<prefix>ksp_type preonly
--<prefix>pc_type lu` and the like on the command line always win. They stay in
-the database (multigrid levels read theirs at set-up time) until the next
-solver under the same prefix replaces them.
+Each KSP gets an options prefix of its own, `<prefix><n>_` below the public
+prefix of its kind (`contact_`, `growth_`), and its options are written there
+as dolfinx's LinearProblem does (prefixPush/prefixPop): first whatever the
+user set under the public prefix (say `-contact_pc_type lu` on the command
+line), then the defaults for every key the user left alone. So the user's
+options always win, two solvers never see each other's defaults, and there is
+no state outside PETSc's own options database. The options stay there while
+the solver lives (multigrid levels read theirs at set-up time, which is the
+first solve) and `destroy` removes them with the solver.
 """
 
+from __future__ import annotations
+
+import re
 from dataclasses import dataclass, field
 
+import dolfinx
 from dolfinx import fem
 from dolfinx.fem import petsc
+from mpi4py import MPI
 from petsc4py import PETSc
+
+from models.validation import check, choice, is_number, number, whole
 
 METHODS = ("auto", "pmg", "gamg", "mumps", "naive_gamg")
 
@@ -58,62 +69,132 @@ _DEFAULTS = {
 }
 
 
-# Per options prefix, the defaults create_ksp wrote (key: value as stored), not the user's.
-_WRITTEN: dict[str, dict] = {}
-
-
 @dataclass(frozen=True)
 class LinearSolverParameters:
-    method: str = "auto"  # "pmg" for 2D spaces of degree >= 2, "gamg" otherwise
+    """method: "auto" ("pmg" for 2D spaces of degree >= 2, "gamg" otherwise), or one of METHODS.
+    rtol: relative residual tolerance, in (0, 1).
+    max_iterations: Krylov iteration limit, >= 1.
+    options_prefix: the public PETSc options prefix, under which the user's options are read.
+    extra_options: more defaults, {PETSc key without the prefix: value}.
+    """
+
+    method: str = "auto"
     rtol: float = 1e-9
     max_iterations: int = 2000
     options_prefix: str = "contact_"
     extra_options: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
-        if not 0 < self.rtol < 1:
-            raise ValueError(f"rtol must be in (0, 1), got {self.rtol}")
-        if self.max_iterations < 1:
-            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        choice("method", self.method, METHODS)
+        number("rtol", self.rtol, 0.0, 1.0, low_open=True, high_open=True)
+        whole("max_iterations", self.max_iterations, 1)
+        check(
+            "options_prefix",
+            self.options_prefix,
+            isinstance(self.options_prefix, str)
+            and re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*_", self.options_prefix) is not None,
+            "letters, digits and '_', starting with a letter and ending in '_'",
+        )
+        check("extra_options", self.extra_options, isinstance(self.extra_options, dict), "a table")
+        for key, value in self.extra_options.items():
+            check(
+                f"extra_options.{key}",
+                value,
+                isinstance(key, str) and (isinstance(value, (str, bool)) or is_number(value)),
+                "a string, number or boolean",
+            )
 
 
-def create_ksp(comm, A, parameters=LinearSolverParameters(), space=None):
-    """A KSP on operator A (which carries the near-nullspace), configured from the options database.
+def _own_prefix(ksp: PETSc.KSP, public: str) -> str:
+    """The prefix of this KSP's options: below the public one, unique among live solvers."""
+    return f"{public}{ksp.handle}_"
 
-    `space` is A's vector Lagrange function space: "pmg" interpolates from its linear
-    counterpart, "auto" chooses by its dimension and degree."""
-    method = _resolve(parameters.method, space)
+
+def _is_own(key: str, public: str) -> bool:
+    """Whether an option under `public` belongs to one solver (written by set_options)."""
+    return re.match(r"\d+_", key[len(public) :]) is not None
+
+
+def set_options(ksp: PETSc.KSP, public: str, defaults: dict) -> None:
+    """Give `ksp` an options prefix of its own and write its options there: the user's
+    under `public` (they win), then `defaults` for the keys the user left alone.
+
+    Args:
+        ksp: the solver; call ksp.setFromOptions() afterwards.
+        public: the public prefix (say "contact_"), under which the user sets options.
+        defaults: {key without prefix: value}.
+    """
     options = PETSc.Options()
-    prefix = parameters.options_prefix
+    prefix = _own_prefix(ksp, public)
+    _remove_options(prefix)  # of a destroyed solver that lived at the same address
+    users = {
+        k[len(public) :]: options.getString(k)
+        for k in options.getAll()
+        if k.startswith(public) and not _is_own(k, public)
+    }
+    options.prefixPush(prefix)
+    try:
+        for key, value in {**defaults, **users}.items():
+            options[key] = value
+    finally:
+        options.prefixPop()
+    ksp.setOptionsPrefix(prefix)
+
+
+def _remove_options(prefix: str) -> None:
+    options = PETSc.Options()
+    for key in [k for k in options.getAll() if k.startswith(prefix)]:
+        options.delValue(key)
+
+
+def destroy(ksp: PETSc.KSP) -> None:
+    """Destroy `ksp` and remove the options set_options wrote for it."""
+    prefix = ksp.getOptionsPrefix()
+    if prefix:
+        _remove_options(prefix)
+    ksp.destroy()
+
+
+def create_ksp(
+    comm: MPI.Comm,
+    A: PETSc.Mat,
+    parameters: LinearSolverParameters = LinearSolverParameters(),
+    space: dolfinx.fem.FunctionSpace | None = None,
+) -> PETSc.KSP:
+    """A KSP on operator A (which carries the near-nullspace), with options of its own
+    (see the module docstring).
+
+    Args:
+        comm: the communicator of A.
+        A: the operator.
+        parameters: the method and tolerances; the user's options under
+            parameters.options_prefix win over them.
+        space: A's vector Lagrange function space: "pmg" interpolates from its linear
+            counterpart, "auto" chooses by its dimension and degree.
+
+    Returns:
+        The KSP; free it with destroy().
+    """
+    method = _resolve(parameters.method, space)
     defaults = dict(_DEFAULTS[method])
     defaults.update(ksp_rtol=parameters.rtol, ksp_max_it=parameters.max_iterations)
     defaults.update(parameters.extra_options)
-    # A solver of another method under the same prefix (say, "auto" in 2D, then in 3D)
-    # must not inherit this one's defaults: drop those written before, unless the user
-    # has since set the key to a value of their own.
-    written = _WRITTEN.setdefault(prefix, {})
-    for key, value in written.items():
-        if options.getString(prefix + key, None) == value:
-            options.delValue(prefix + key)
-    written.clear()
-    for key, value in defaults.items():
-        if not options.hasName(prefix + key):
-            options[prefix + key] = value
-            written[key] = options.getString(prefix + key)
     ksp = PETSc.KSP().create(comm)
-    ksp.setOptionsPrefix(prefix)
+    set_options(ksp, parameters.options_prefix, defaults)
     ksp.setOperators(A)
     if method == "pmg":
-        _two_levels(ksp.getPC(), space)
+        try:
+            _two_levels(ksp.getPC(), space)
+        except ValueError:
+            destroy(ksp)
+            raise
     ksp.setFromOptions()
     # Active-set iterations start from the previous solution (a direct solve has no use for it).
     ksp.setInitialGuessNonzero(ksp.getType() != PETSc.KSP.Type.PREONLY)
     return ksp
 
 
-def _degree(V):
+def _degree(V) -> int | None:
     return V.ufl_element().embedded_superdegree if V is not None else None
 
 
@@ -127,8 +208,10 @@ def _two_levels(pc, V):
     """Make pc a two-level multigrid from V's degree down to 1."""
     degree = _degree(V)
     if degree is None or degree < 2:
-        raise ValueError(f"method 'pmg' needs a space of degree >= 2 (got {degree}); "
-                         f"for linear elements use method 'gamg'")
+        raise ValueError(
+            f"method 'pmg' needs a space of degree >= 2 (got {degree}); "
+            f"for linear elements use method 'gamg'"
+        )
     mesh = V.mesh
     V1 = fem.functionspace(mesh, ("Lagrange", 1, (mesh.geometry.dim,)))
     P = petsc.interpolation_matrix(V1, V)
@@ -139,7 +222,7 @@ def _two_levels(pc, V):
     P.destroy()  # the PC holds its own reference
 
 
-def keep_prolongators(ksp):
+def keep_prolongators(ksp: PETSc.KSP) -> bool:
     """Set up ksp's GAMG hierarchy now, from its operator's present values, and keep those
     prolongators: later set-ups (the same sparsity, other values) only form the coarse
     operators P^T A P anew (PETSc's pc_gamg_reuse_interpolation, unless the user set it).
@@ -153,13 +236,13 @@ def keep_prolongators(ksp):
     if ours:
         options[key] = True
     pc.setFromOptions()
-    if ours:  # for this PC only, not for the next solver under the prefix
+    if ours:  # the PC has read it: it was for this set-up, not a default of the solver's
         options.delValue(key)
     ksp.setUp()
     return True
 
 
-def set_up_afresh(ksp):
+def set_up_afresh(ksp: PETSc.KSP) -> None:
     """Make the next solve set the preconditioner up from scratch, prolongators and all."""
     pc = ksp.getPC()
     if pc.getType() == PETSc.PC.Type.GAMG:
@@ -173,20 +256,28 @@ class KrylovError(RuntimeError):
     """A linear solve that stopped without converging."""
 
 
-_REASONS = {getattr(PETSc.KSP.ConvergedReason, name): name for name in dir(PETSc.KSP.ConvergedReason)
-            if name.startswith("DIVERGED")}
+_REASONS = {
+    getattr(PETSc.KSP.ConvergedReason, name): name
+    for name in dir(PETSc.KSP.ConvergedReason)
+    if name.startswith("DIVERGED")
+}
 
 
-def solve(ksp, b, x):
+def solve(ksp: PETSc.KSP, b: PETSc.Vec, x: PETSc.Vec) -> int:
     """Solve, raising KrylovError if PETSc stops short of the tolerance, with its reason:
     DIVERGED_MAX_IT is the iteration cap, the others a breakdown (an SPD operator should
-    never need them)."""
+    never need them).
+
+    Returns:
+        The number of Krylov iterations.
+    """
     ksp.solve(b, x)
     reason = ksp.getConvergedReason()
     if reason < 0:
         rtol, _, _, max_it = ksp.getTolerances()
         raise KrylovError(
-            f"Krylov solver stopped with {_REASONS.get(reason, reason)} after {ksp.getIterationNumber()} "
+            f"Krylov solver stopped with {_REASONS.get(reason, reason)} "
+            f"after {ksp.getIterationNumber()} "
             f"iterations (max_iterations {max_it}), residual {ksp.getResidualNorm():.3e} "
             f"(rtol {rtol:g} of |b| = {b.norm():.3e})"
         )

@@ -1,9 +1,21 @@
 """XDMF output that ParaView opens: mesh, tags, displacement and sigma_h on P1 nodes."""
 
+from __future__ import annotations
+
+import pathlib
+
+import dolfinx
 from dolfinx import fem, io
 
 
-def write_xdmf(path, u, sigma_h, cell_tags=None, facet_tags=None, time=0.0):
+def write_xdmf(
+    path: str | pathlib.Path,
+    u: fem.Function,
+    sigma_h: fem.Function,
+    cell_tags: dolfinx.mesh.MeshTags | None = None,
+    facet_tags: dolfinx.mesh.MeshTags | None = None,
+    time: float = 0.0,
+) -> None:
     """Write the fields at the mesh nodes; P2 displacement is interpolated to P1 for XDMF."""
     mesh = u.function_space.mesh
     V1 = fem.functionspace(mesh, ("Lagrange", 1, (mesh.geometry.dim,)))

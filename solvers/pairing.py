@@ -6,12 +6,19 @@ facet lives. Geometry must be affine (P1 coordinate element): facets are flat,
 and reference coordinates follow from one linear solve per point.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 
 import basix
+import dolfinx
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 from scipy.spatial import cKDTree
+
+from models.parallel import owned
+from models.tags import Tags, tagged
 
 _CANDIDATES = 12  # nearest facet centroids tried per point; graded meshes need a few
 
@@ -27,10 +34,14 @@ class Surface:
     local_facet: np.ndarray  # (n,) facet number within its cell
     young: np.ndarray  # (n,) Young's modulus of the cell's body
 
-    def normals(self):
+    def normals(self) -> tuple[np.ndarray, np.ndarray]:
         """Unit outward normals and measures (area in 3D, length in 2D) of the facets."""
         e = self.vertices[:, 1:] - self.vertices[:, :1]
-        n = np.cross(e[:, 0], e[:, 1]) if e.shape[1] == 2 else np.stack([e[:, 0, 1], -e[:, 0, 0]], axis=1)
+        n = (
+            np.cross(e[:, 0], e[:, 1])
+            if e.shape[1] == 2
+            else np.stack([e[:, 0, 1], -e[:, 0, 0]], axis=1)
+        )
         measure = np.linalg.norm(n, axis=1)
         n /= measure[:, None]
         inward = self.cell_vertices.mean(axis=1) - self.vertices.mean(axis=1)
@@ -39,8 +50,9 @@ class Surface:
             measure = measure / 2
         return n, measure
 
-    def vertex_normals(self):
-        """Area-weighted mean of the adjacent facet normals at each facet vertex, (n, gdim, gdim)."""
+    def vertex_normals(self) -> np.ndarray:
+        """Area-weighted mean of the adjacent facet normals at each facet vertex,
+        (n, gdim, gdim)."""
         n, measure = self.normals()
         ids, inverse = np.unique(self.vertex_ids, return_inverse=True)
         inverse = inverse.reshape(self.vertex_ids.shape)
@@ -51,15 +63,21 @@ class Surface:
         return acc[inverse]
 
 
-def tagged_facets(facet_tags, tags):
-    """Facets carrying any of `tags` (one tag or several: a surface may span, say, a
-    rudiment's cap and its shaft)."""
-    tags = np.atleast_1d(np.asarray(tags, dtype=np.int32))
-    return np.unique(np.concatenate([facet_tags.find(int(t)) for t in tags])).astype(np.int32)
+def surface(
+    V: dolfinx.fem.FunctionSpace,
+    facet_tags: dolfinx.mesh.MeshTags,
+    tag: Tags,
+    young: dolfinx.fem.Function,
+) -> Surface:
+    """The owned facets tagged `tag` (one or several tags) on this rank, with what
+    pairing needs of them.
 
-
-def surface(V, facet_tags, tag, young):
-    """The owned facets tagged `tag` (one or several tags) on this rank, with what pairing needs of them."""
+    Args:
+        V: the displacement space (its dofs are those of the pairs).
+        facet_tags: the surface tags.
+        tag: one tag, or several forming one surface.
+        young: DG0 Young's modulus of the bodies.
+    """
     mesh = V.mesh
     if mesh.geometry.cmap.degree != 1:
         raise NotImplementedError("contact pairing needs an affine (degree 1) geometry")
@@ -67,18 +85,29 @@ def surface(V, facet_tags, tag, young):
     fdim = tdim - 1
     mesh.topology.create_connectivity(fdim, tdim)
     mesh.topology.create_connectivity(tdim, fdim)
-    facets = tagged_facets(facet_tags, tag)
-    facets = facets[facets < mesh.topology.index_map(fdim).size_local]
+    facets = owned(tagged(facet_tags, tag), mesh.topology.index_map(fdim))
     f2c = mesh.topology.connectivity(fdim, tdim)
     c2f = mesh.topology.connectivity(tdim, fdim)
     cells = np.array([f2c.links(f)[0] for f in facets], dtype=np.int32)
-    local_facet = np.array([np.flatnonzero(c2f.links(c) == f)[0] for c, f in zip(cells, facets)], dtype=np.int32)
+    local_facet = np.array(
+        [np.flatnonzero(c2f.links(c) == f)[0] for c, f in zip(cells, facets)], dtype=np.int32
+    )
     gdim = mesh.geometry.dim
-    nodes = mesh.geometry.dofmap[cells][:, : tdim + 1] if len(cells) else np.zeros((0, tdim + 1), np.int32)
+    nodes = (
+        mesh.geometry.dofmap[cells][:, : tdim + 1]
+        if len(cells)
+        else np.zeros((0, tdim + 1), np.int32)
+    )
     facet_ref = np.array(basix.topology(_basix_cell(mesh))[fdim], dtype=np.int32)
-    facet_nodes = np.take_along_axis(nodes, facet_ref[local_facet], axis=1) if len(cells) else nodes[:, :tdim]
+    facet_nodes = (
+        np.take_along_axis(nodes, facet_ref[local_facet], axis=1) if len(cells) else nodes[:, :tdim]
+    )
     x = mesh.geometry.x[:, :gdim]
-    block = V.dofmap.list[cells] if len(cells) else np.zeros((0, V.dofmap.dof_layout.num_dofs), np.int32)
+    block = (
+        V.dofmap.list[cells]
+        if len(cells)
+        else np.zeros((0, V.dofmap.dof_layout.num_dofs), np.int32)
+    )
     global_block = V.dofmap.index_map.local_to_global(block.ravel()).reshape(block.shape)
     return Surface(
         vertices=x[facet_nodes],
@@ -86,11 +115,13 @@ def surface(V, facet_tags, tag, young):
         cell_vertices=x[nodes],
         cell_dofs=global_block,
         local_facet=local_facet,
-        young=young.x.array[young.function_space.dofmap.list[cells, 0]] if len(cells) else np.zeros(0),
+        young=young.x.array[young.function_space.dofmap.list[cells, 0]]
+        if len(cells)
+        else np.zeros(0),
     )
 
 
-def gather(comm, s):
+def gather(comm: MPI.Comm, s: Surface) -> Surface:
     """The union of every rank's part of a surface, on every rank."""
     parts = comm.allgather(s)
     return Surface(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in s.__dict__})
@@ -109,7 +140,9 @@ def _points_per_facet(mesh, degree):
     return len(_facet_quadrature(mesh, degree)[1])
 
 
-def quadrature_points(mesh, s, degree):
+def quadrature_points(
+    mesh: dolfinx.mesh.Mesh, s: Surface, degree: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quadrature points and weights on the facets of a (local) surface, with their facet."""
     fdim = mesh.topology.dim - 1
     xi, w = _facet_quadrature(mesh, degree)
@@ -122,7 +155,7 @@ def quadrature_points(mesh, s, degree):
     return x.reshape(-1, x.shape[-1]), weights.ravel(), facet
 
 
-def closest_points(points, s):
+def closest_points(points: np.ndarray, s: Surface) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each point, the closest master facet, the barycentric coordinates of the
     closest point on it, and the distance."""
     n_facets = len(s.vertices)
@@ -151,14 +184,18 @@ def _closest_on_simplex(p, v):
     det = g11 * g22 - g12 * g12
     s1, s2 = (g22 * r1 - g12 * r2) / det, (g11 * r2 - g12 * r1) / det
     inside = np.stack([1 - s1 - s2, s1, s2], axis=-1)
-    options = [inside] + [_closest_on_segment(p, v[..., i, :], v[..., j, :], np.array([i, j]), 3)
-                          for i, j in ((0, 1), (1, 2), (2, 0))]
+    options = [inside] + [
+        _closest_on_segment(p, v[..., i, :], v[..., j, :], np.array([i, j]), 3)
+        for i, j in ((0, 1), (1, 2), (2, 0))
+    ]
     is_inside = (s1 >= 0) & (s2 >= 0) & (s1 + s2 <= 1)
     dist = [np.where(is_inside, 0.0, np.inf)]
     for bary in options[1:]:
         dist.append(np.linalg.norm(np.einsum("...v,...vd->...d", bary, v) - p, axis=-1))
     choice = np.argmin(np.stack(dist, axis=-1), axis=-1)
-    return np.take_along_axis(np.stack(options, axis=-2), choice[..., None, None], axis=-2)[..., 0, :]
+    return np.take_along_axis(np.stack(options, axis=-2), choice[..., None, None], axis=-2)[
+        ..., 0, :
+    ]
 
 
 def _closest_on_segment(p, a, b, which, n_vertices):
@@ -170,7 +207,7 @@ def _closest_on_segment(p, a, b, which, n_vertices):
     return bary
 
 
-def reference_coordinates(cell_vertices, x):
+def reference_coordinates(cell_vertices: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Pull-back of physical points x through the affine map of their cells."""
     x0 = cell_vertices[:, 0]
     J = np.swapaxes(cell_vertices[:, 1:] - x0[:, None], 1, 2)
@@ -199,7 +236,7 @@ class Pairs:
     dofs: np.ndarray  # (n, m) global scalar dof numbers
     coeffs: np.ndarray  # (n, q, m) entries of the gap operator per point
 
-    def gaps(self, u_at_dofs):
+    def gaps(self, u_at_dofs: np.ndarray) -> np.ndarray:
         """Point gaps (n, q) for the displacement values at `dofs` (n, m)."""
         return self.gap0 + np.einsum("fqm,fm->fq", self.coeffs, u_at_dofs)
 
@@ -208,43 +245,80 @@ class Pairs:
         W = w.sum(axis=1)
         return W, w / np.where(W > 0, W, 1.0)[:, None]
 
-    def mean(self, points, values):
+    def mean(self, points: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per facet, the measure W of the points selected by the mask `points` (n, q)
         and the mean of `values` (n, q) over them (0 where none is selected)."""
         W, share = self._shares(points)
         return W, np.einsum("fq,fq->f", share, values)
 
-    def normal_over(self, points):
+    def normal_over(self, points: np.ndarray) -> np.ndarray:
         """Per facet, the mean normal over the selected points: the direction of the force
         its pressure exerts, the basis functions of a facet summing to one."""
         _, share = self._shares(points)
         return np.einsum("fq,fqd->fd", share, self.normal)
 
-    def restricted(self, points):
+    def restricted(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per facet, the measure W of the selected points and the mean gap operator
         (gap0, coeffs) over them."""
         W, share = self._shares(points)
-        return W, np.einsum("fq,fq->f", share, self.gap0), np.einsum("fq,fqm->fm", share, self.coeffs)
+        return (
+            W,
+            np.einsum("fq,fq->f", share, self.gap0),
+            np.einsum("fq,fqm->fm", share, self.coeffs),
+        )
 
 
-def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_radius_mm, penalty_factor):
+def pair(
+    V: dolfinx.fem.FunctionSpace,
+    facet_tags: dolfinx.mesh.MeshTags,
+    slave_tag: Tags,
+    master_tag: Tags,
+    young: dolfinx.fem.Function,
+    quadrature_degree: int,
+    search_radius_mm: float,
+    penalty_factor: float,
+) -> Pairs:
     """Pairs from the owned slave facets of this rank to the whole master surface.
 
     A slave facet takes part when all its quadrature points lie within
     search_radius_mm of the master surface.
+
+    Args:
+        V: the displacement space.
+        facet_tags: the surface tags.
+        slave_tag, master_tag: a tag, or several forming one surface, each.
+        young: DG0 Young's modulus of the bodies (the penalty scales with it).
+        quadrature_degree: of the slave facets' points.
+        search_radius_mm: farther slave facets never pair.
+        penalty_factor: eps = penalty_factor * E / h.
     """
     mesh, comm = V.mesh, V.mesh.comm
     slave = surface(V, facet_tags, slave_tag, young)
     master = gather(comm, surface(V, facet_tags, master_tag, young))
     x, w, sf = quadrature_points(mesh, slave, quadrature_degree)
-    n_q = len(w) // len(slave.vertices) if len(slave.vertices) else _points_per_facet(mesh, quadrature_degree)
+    n_q = (
+        len(w) // len(slave.vertices)
+        if len(slave.vertices)
+        else _points_per_facet(mesh, quadrature_degree)
+    )
     mf, bary, dist = closest_points(x, master)
-    keep = np.repeat((dist <= search_radius_mm).reshape(-1, n_q).all(axis=1), n_q) if len(x) else dist > 0
+    keep = (
+        np.repeat((dist <= search_radius_mm).reshape(-1, n_q).all(axis=1), n_q)
+        if len(x)
+        else dist > 0
+    )
     x, w, sf, mf, bary = x[keep], w[keep], sf[keep], mf[keep], bary[keep]
     gdim = mesh.geometry.dim
     if len(x) == 0:  # no slave facet of this rank near the master; collectives are behind us
-        return Pairs(np.zeros((0, n_q)), np.zeros((0, gdim)), np.zeros((0, n_q)), np.zeros((0, n_q, gdim)), np.zeros(0),
-                     np.zeros((0, 0), dtype=PETSc.IntType), np.zeros((0, n_q, 0)))
+        return Pairs(
+            np.zeros((0, n_q)),
+            np.zeros((0, gdim)),
+            np.zeros((0, n_q)),
+            np.zeros((0, n_q, gdim)),
+            np.zeros(0),
+            np.zeros((0, 0), dtype=PETSc.IntType),
+            np.zeros((0, n_q, 0)),
+        )
     xm = np.einsum("pv,pvd->pd", bary, master.vertices[mf])
     normal = np.einsum("pv,pvd->pd", bary, master.vertex_normals()[mf])
     normal /= np.linalg.norm(normal, axis=1)[:, None] if len(normal) else 1.0
@@ -257,7 +331,11 @@ def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_
 
     def side(s, facet, points, sign):
         X = reference_coordinates(s.cell_vertices[facet], points)
-        phi = element.tabulate(0, np.ascontiguousarray(X))[0] if len(X) else np.zeros((0, element.dim))
+        phi = (
+            element.tabulate(0, np.ascontiguousarray(X))[0]
+            if len(X)
+            else np.zeros((0, element.dim))
+        )
         local = closure[s.local_facet[facet]]  # (n, closure dofs)
         phi = np.take_along_axis(phi, local, axis=1)
         block = np.take_along_axis(s.cell_dofs[facet], local, axis=1)
@@ -276,7 +354,11 @@ def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_
     dofs, column = _merge(point_dofs.reshape(n_f, -1))
     coeffs = np.zeros((n_f, n_q, dofs.shape[1]))
     f, q, _ = np.indices(point_dofs.shape)
-    np.add.at(coeffs, (f, q, column.reshape(point_dofs.shape)), np.hstack([cs, cm]).reshape(point_dofs.shape))
+    np.add.at(
+        coeffs,
+        (f, q, column.reshape(point_dofs.shape)),
+        np.hstack([cs, cm]).reshape(point_dofs.shape),
+    )
     w_facet = w.reshape(n_f, n_q)
     _, measure = slave.normals()
     h = measure[facet] ** (1.0 / fdim)
@@ -284,7 +366,9 @@ def pair(V, facet_tags, slave_tag, master_tag, young, quadrature_degree, search_
     # Harmonic mean: a stiff body pressing on a soft one is limited by the soft one.
     penalty = penalty_factor * 2 * ys * ym / (ys + ym) / h
     centre = slave.vertices[facet].mean(axis=1)
-    return Pairs(w_facet, centre, gap0.reshape(n_f, n_q), normal.reshape(n_f, n_q, -1), penalty, dofs, coeffs)
+    return Pairs(
+        w_facet, centre, gap0.reshape(n_f, n_q), normal.reshape(n_f, n_q, -1), penalty, dofs, coeffs
+    )
 
 
 def _merge(dofs):
@@ -299,13 +383,14 @@ def _merge(dofs):
     counts = np.bincount(row, minlength=n)
     width = counts.max()
     slot = np.arange(len(unique)) - np.repeat(np.cumsum(counts) - counts, counts)
-    # Padding repeats each row's first dof, always with a zero coefficient: harmless under ADD_VALUES.
+    # Padding repeats each row's first dof, always with a zero coefficient: harmless
+    # under ADD_VALUES.
     out_dofs = np.repeat(dof[np.cumsum(counts) - counts][:, None], width, axis=1)
     out_dofs[row, slot] = dof
     return out_dofs.astype(PETSc.IntType), slot[inverse.reshape(n, m)]
 
 
-def concatenate(pairs):
+def concatenate(pairs: list[Pairs]) -> Pairs:
     """Pairs of several surface pairs (same quadrature) as one, rows padded to the widest."""
     width = max(p.dofs.shape[1] for p in pairs)
 
@@ -313,9 +398,13 @@ def concatenate(pairs):
         a = getattr(p, k)
         extra = width - p.dofs.shape[1]
         if k == "dofs":
-            return np.hstack([a, np.repeat(a[:, :1], extra, axis=1) if len(a) else np.zeros((0, extra), a.dtype)])
+            return np.hstack(
+                [a, np.repeat(a[:, :1], extra, axis=1) if len(a) else np.zeros((0, extra), a.dtype)]
+            )
         if k == "coeffs":
             return np.concatenate([a, np.zeros(a.shape[:2] + (extra,))], axis=2)
         return a
 
-    return Pairs(**{k: np.concatenate([pad(p, k) for p in pairs]) for k in Pairs.__dataclass_fields__})
+    return Pairs(
+        **{k: np.concatenate([pad(p, k) for p in pairs]) for k in Pairs.__dataclass_fields__}
+    )

@@ -121,8 +121,16 @@ def _block(dim, half_width, bottom, height):
     return occ.addBox(-half_width, -half_width, bottom, 2 * half_width, 2 * half_width, height)
 
 
-def sphere_on_sphere(comm=MPI.COMM_WORLD, dim=3, radius_mm=1.0, gap_mm=0.05, shaft_mm=0.0,
-                     h_contact_mm=0.02, h_far_mm=0.25, zone_mm=0.15):
+def sphere_on_sphere(
+    comm=MPI.COMM_WORLD,
+    dim=3,
+    radius_mm=1.0,
+    gap_mm=0.05,
+    shaft_mm=0.0,
+    h_contact_mm=0.02,
+    h_far_mm=0.25,
+    zone_mm=0.15,
+):
     """Two equal hemispheres, domes facing, on shafts of length shaft_mm whose ends
     are fixed and loaded."""
     with _Builder(comm, dim) as b:
@@ -135,9 +143,18 @@ def sphere_on_sphere(comm=MPI.COMM_WORLD, dim=3, radius_mm=1.0, gap_mm=0.05, sha
         return b.finish(h_contact_mm, h_far_mm, zone_mm)
 
 
-def sphere_on_plane(comm=MPI.COMM_WORLD, dim=3, radius_mm=1.0, gap_mm=0.05, shaft_mm=0.0,
-                    half_width_mm=1.0, depth_mm=1.0,
-                    h_contact_mm=0.02, h_far_mm=0.25, zone_mm=0.15):
+def sphere_on_plane(
+    comm=MPI.COMM_WORLD,
+    dim=3,
+    radius_mm=1.0,
+    gap_mm=0.05,
+    shaft_mm=0.0,
+    half_width_mm=1.0,
+    depth_mm=1.0,
+    h_contact_mm=0.02,
+    h_far_mm=0.25,
+    zone_mm=0.15,
+):
     """A hemisphere on a shaft of length shaft_mm (distal, loaded on its end) above a
     flat block (fixed below)."""
     with _Builder(comm, dim) as b:
@@ -150,10 +167,17 @@ def sphere_on_plane(comm=MPI.COMM_WORLD, dim=3, radius_mm=1.0, gap_mm=0.05, shaf
         return b.finish(h_contact_mm, h_far_mm, zone_mm)
 
 
-def flat_on_flat(comm=MPI.COMM_WORLD, dim=3, half_width_mm=0.5, height_mm=2.0, gap_mm=0.05,
-                 h_proximal_mm=0.2, h_distal_mm=0.14):
+def flat_on_flat(
+    comm=MPI.COMM_WORLD,
+    dim=3,
+    half_width_mm=0.5,
+    height_mm=2.0,
+    gap_mm=0.05,
+    h_proximal_mm=0.2,
+    h_distal_mm=0.14,
+):
     """Two equal slender blocks, end to end, meshed with different sizes (non-matching)."""
-    with _Builder(comm, dim) as b:
+    with _Builder(comm, dim):
         if comm.rank == 0:
             lower = _block(dim, half_width_mm, -height_mm, height_mm)
             upper = _block(dim, half_width_mm, gap_mm, height_mm)

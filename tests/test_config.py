@@ -33,7 +33,9 @@ def test_movement_patterns_follow_the_paper():
     assert [(p.kind, p.steps) for p in hinge.phases] == [("static", 2), ("dynamic", 8)]
     assert [hinge.poses[n].sagittal_deg for n in hinge.phases[1].poses] == [45.0, 90.0, 120.0]
     ball = config.load("ball_and_socket-3d")
-    angles = sorted((ball.poses[n].sagittal_deg, ball.poses[n].frontal_deg) for n in ball.phases[1].poses)
+    angles = sorted(
+        (ball.poses[n].sagittal_deg, ball.poses[n].frontal_deg) for n in ball.phases[1].poses
+    )
     assert angles == [(-40, 0), (0, -40), (0, 0), (0, 40), (40, 0)]
     assert [p.kind for p in config.load("paralysis-3d").phases] == ["static"]
     assert config.load("paralysis-2d-minus60").joint.sagittal_deg == -60.0
@@ -56,33 +58,107 @@ def edit(path, value):
     return data
 
 
-@pytest.mark.parametrize("path, value, key", [
-    (("geometry", "kind"), "knee", "geometry.kind"),
-    (("geometry", "dim"), 4, "geometry.dim"),
-    (("geometry", "gap_mm"), -0.1, "geometry.gap_mm"),
-    (("geometry", "rudiment"), {"radius_mm": 0.0}, "geometry.rudiment.radius_mm"),
-    (("geometry", "mesh"), "medium", "geometry.mesh"),
-    (("geometry", "mesh"), {"size_mm": -1.0}, "geometry.mesh.size_mm"),
-    (("geometry", "capsule"), {"diameter_mm": 2.0, "truncation_mm": 1.0}, "geometry.capsule.diameter_mm"),
-    (("geometry", "start_pose"), "30", "geometry.start_pose"),
-    (("geometry", "colour"), "red", "geometry.colour"),
-    (("poses", "120"), {"sagittal_deg": 170.0}, "poses.120.sagittal_deg"),
-    (("poses", "90"), {"sagittal_deg": "ninety"}, "poses.90.sagittal_deg"),
-    (("phases",), [], "phases"),
-    (("phases", 0, "kind"), "isometric", "phases[0].kind"),
-    (("phases", 0, "steps"), 0, "phases[0].steps"),
-    (("phases", 0, "steps"), 2.5, "phases[0].steps"),
-    (("phases", 0, "poses"), ["45", "90"], "phases[0].poses"),
-    (("phases", 1, "poses"), ["45", "60"], "phases[1].poses"),
-    (("growth",), {"density": "quadratic"}, "growth.density"),
-    (("growth",), {"weight_per_MPa": -1.0}, "growth.weight_per_MPa"),
-    (("growth",), {"xi_one_at": "middle"}, "growth.xi_one_at"),
-    (("loading",), {"indentation_mm": 0.0}, "loading.indentation_mm"),
-    (("loading",), {"indentation_mm": 0.5}, "loading.indentation_mm"),
-])
+@pytest.mark.parametrize(
+    "path, value, key",
+    [
+        (("geometry", "kind"), "knee", "geometry.kind"),
+        (("geometry", "dim"), 4, "geometry.dim"),
+        (("geometry", "gap_mm"), -0.1, "geometry.gap_mm"),
+        (("geometry", "rudiment"), {"radius_mm": 0.0}, "geometry.rudiment.radius_mm"),
+        (("geometry", "mesh"), "medium", "geometry.mesh"),
+        (("geometry", "mesh"), {"size_mm": -1.0}, "geometry.mesh.size_mm"),
+        (
+            ("geometry", "capsule"),
+            {"diameter_mm": 2.0, "truncation_mm": 1.0},
+            "geometry.capsule.diameter_mm",
+        ),
+        (("geometry", "start_pose"), "30", "geometry.start_pose"),
+        (("geometry", "colour"), "red", "geometry.colour"),
+        (("poses", "120"), {"sagittal_deg": 170.0}, "poses.120.sagittal_deg"),
+        (("poses", "90"), {"sagittal_deg": "ninety"}, "poses.90.sagittal_deg"),
+        (("phases",), [], "phases"),
+        (("phases", 0, "kind"), "isometric", "phases[0].kind"),
+        (("phases", 0, "steps"), 0, "phases[0].steps"),
+        (("phases", 0, "steps"), 2.5, "phases[0].steps"),
+        (("phases", 0, "poses"), ["45", "90"], "phases[0].poses"),
+        (("phases", 1, "poses"), ["45", "60"], "phases[1].poses"),
+        (("growth",), {"density": "quadratic"}, "growth.density"),
+        (("growth",), {"weight_per_MPa": -1.0}, "growth.weight_per_MPa"),
+        (("growth",), {"xi_one_at": "middle"}, "growth.xi_one_at"),
+        (("loading",), {"indentation_mm": 0.0}, "loading.indentation_mm"),
+        (("loading",), {"indentation_mm": 0.5}, "loading.indentation_mm"),
+        # Strict types: what passed a range check and broke far from it.
+        (("geometry", "dim"), 2.0, "geometry.dim"),
+        (("geometry", "rudiment"), {"radius_mm": True}, "geometry.rudiment.radius_mm"),
+        (("geometry", "mesh"), {"far_ratio": "1.5"}, "geometry.mesh.far_ratio"),
+        (("geometry", "gap_mm"), "0.2", "geometry.gap_mm"),
+        (("growth",), {"substeps": 2.0}, "growth.substeps"),
+        (("growth",), {"weight_per_MPa": True}, "growth.weight_per_MPa"),
+        # A name is one folder below --out, never a path out of it.
+        (("name",), "..", "name"),
+        (("name",), ".", "name"),
+        (("name",), "runs/hinge", "name"),
+        (("name",), "", "name"),
+        (("description",), 3, "description"),
+        # The solver tables: each validated by its dataclass, unknown keys named.
+        (
+            ("solver",),
+            {"contact": {"max_active_set_iterations": 0}},
+            "solver.contact.max_active_set_iterations",
+        ),
+        (
+            ("solver",),
+            {"contact": {"augmented_lagrangian": 1}},
+            "solver.contact.augmented_lagrangian",
+        ),
+        (("solver",), {"linear": {"method": "ilu"}}, "solver.linear.method"),
+        (("solver",), {"linear": {"max_iterations": 10.5}}, "solver.linear.max_iterations"),
+        (("solver",), {"linear": {"options_prefix": "mine_"}}, "solver.linear.options_prefix"),
+        (("solver",), {"growth": {"rtol": 2.0}}, "solver.growth.rtol"),
+        (("solver",), {"growth": {"material": "bone"}}, "solver.growth.material"),
+        (("solver",), {"quality": {"remesh_below": 1.0}}, "solver.quality.remesh_below"),
+        (("solver",), {"quality": {"remesh_above": 0.5}}, "solver.quality.remesh_above"),
+        (("solver",), {"multigrid": {}}, "solver.multigrid"),
+        (("solver",), {"contact": 3}, "solver.contact"),
+    ],
+)
 def test_bad_values_name_key_value_and_range(path, value, key):
     with pytest.raises(ConfigError, match=rf"^{re.escape(key)} = .* allowed "):
         config.parse(edit(path, value))
+
+
+def test_solver_tables_reach_the_parameters():
+    data = edit(
+        ("solver",),
+        {
+            "contact": {"max_active_set_iterations": 12, "search_radius_mm": 0.25},
+            "linear": {
+                "max_iterations": 500,
+                "extra_options": {"ksp_norm_type": "unpreconditioned"},
+            },
+            "growth": {"max_iterations": 400},
+            "quality": {"remesh_below": 0.2},
+        },
+    )
+    c = config.parse(data)
+    assert (
+        c.solver.contact.max_active_set_iterations == 12
+        and c.solver.contact.search_radius_mm == 0.25
+    )
+    assert c.solver.contact.penalty_factor == config.ContactParameters().penalty_factor
+    assert c.solver.linear.max_iterations == 500
+    assert c.solver.linear.extra_options == {"ksp_norm_type": "unpreconditioned"}
+    assert c.solver.growth.max_iterations == 400 and c.solver.quality.remesh_below == 0.2
+    # Without the table, the solvers' own defaults.
+    assert config.parse(base()).solver == config.Solvers()
+
+
+def test_containment_is_checked_in_every_pose():
+    data = edit(("geometry", "capsule"), {"diameter_mm": 6.5, "truncation_mm": 3.0})
+    with pytest.raises(
+        ConfigError, match=r"^poses\.120\.capsule\.(diameter|truncation)_mm = .* allowed "
+    ):
+        config.parse(data)
 
 
 def test_unknown_name_lists_the_shipped_ones():

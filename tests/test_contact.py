@@ -26,10 +26,25 @@ def _down(dim):
 
 def _solver(mesh, cells, facets, touch=True, **kwargs):
     if touch:
-        loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
-                                   Surface.PROXIMAL_ARTICULAR, _down(mesh.geometry.dim))
-    return ContactSolver(mesh, cells, facets, MATERIALS, PAIRS, Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED,
-                         **kwargs)
+        loading.bring_into_contact(
+            mesh,
+            cells,
+            facets,
+            Body.DISTAL,
+            Surface.DISTAL_ARTICULAR,
+            Surface.PROXIMAL_ARTICULAR,
+            _down(mesh.geometry.dim),
+        )
+    return ContactSolver(
+        mesh,
+        cells,
+        facets,
+        MATERIALS,
+        PAIRS,
+        Surface.PROXIMAL_FIXED,
+        Surface.DISTAL_LOADED,
+        **kwargs,
+    )
 
 
 def _interior_values(field, mesh, half_width, axial_range):
@@ -40,7 +55,11 @@ def _interior_values(field, mesh, half_width, axial_range):
     n = W.dofmap.index_map.size_local
     x = W.tabulate_dof_coordinates()[:n, : mesh.geometry.dim]
     axial = np.abs(x[:, -1])
-    inside = (axial >= axial_range[0]) & (axial <= axial_range[1]) & (np.abs(x[:, :-1]) < 0.6 * half_width).all(axis=1)
+    inside = (
+        (axial >= axial_range[0])
+        & (axial <= axial_range[1])
+        & (np.abs(x[:, :-1]) < 0.6 * half_width).all(axis=1)
+    )
     return np.concatenate(mesh.comm.allgather(field.x.array[:n][inside]))
 
 
@@ -58,7 +77,10 @@ def test_flat_on_flat(comm, dim, shared_tmp_path):
     expected = axial / 3 if dim == 3 else (1 + nu) * axial / 3
     values = _interior_values(result.sigma_h, mesh, half_width, axial_range=(0.1, 0.5 * height))
     spread = np.abs(values / expected - 1).max()
-    print(f"\nflat {dim}D: sigma_h spread {spread:.2e}, penetration {result.max_penetration_mm / INDENTATION_MM:.2e}")
+    print(
+        f"\nflat {dim}D: sigma_h spread {spread:.2e}, "
+        f"penetration {result.max_penetration_mm / INDENTATION_MM:.2e}"
+    )
     assert spread < 0.01
     assert result.max_penetration_mm <= 0.01 * INDENTATION_MM
     assert abs(result.contact_force[:-1]).max() < 1e-6 * abs(result.contact_force[-1])
@@ -66,16 +88,23 @@ def test_flat_on_flat(comm, dim, shared_tmp_path):
     assert (shared_tmp_path / f"flat{dim}.xdmf").exists()
 
 
-@pytest.mark.parametrize("build,dim,kwargs", [(hertz_geometries.flat_on_flat, 2, {}),
-                                              (hertz_geometries.sphere_on_sphere, 2, {}),
-                                              (hertz_geometries.sphere_on_plane, 3, {"h_contact_mm": 0.03})])
+@pytest.mark.parametrize(
+    "build,dim,kwargs",
+    [
+        (hertz_geometries.flat_on_flat, 2, {}),
+        (hertz_geometries.sphere_on_sphere, 2, {}),
+        (hertz_geometries.sphere_on_plane, 3, {"h_contact_mm": 0.03}),
+    ],
+)
 def test_equilibrium(comm, build, dim, kwargs):
     """The support reaction (from the elastic stresses) balances the contact force (from the
     pressures), to far better than the issue's 1 %: a settled state may keep slight tension
     on rim facets that would leave, and the reported force must count it."""
     mesh, cells, facets = build(comm, dim=dim, **kwargs)
     result = _solver(mesh, cells, facets).solve(INDENTATION_MM * _down(dim), label=build.__name__)
-    imbalance = np.linalg.norm(result.reaction - result.contact_force) / np.linalg.norm(result.contact_force)
+    imbalance = np.linalg.norm(result.reaction - result.contact_force) / np.linalg.norm(
+        result.contact_force
+    )
     print(f"\n{build.__name__} {dim}D: reaction - force {imbalance:.1e} of the force")
     assert result.contact_force[-1] > 0
     assert imbalance < 1e-4
@@ -108,12 +137,17 @@ def test_a_contact_zone_smaller_than_a_facet_is_seen(comm, dim):
     penetration of any slave quadrature point stays a small part of the
     indentation (a mean gap over the whole facet let them pass by all of it)."""
     indentation = 0.005
-    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=dim, h_contact_mm=0.2, h_far_mm=0.2)
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(
+        comm, dim=dim, h_contact_mm=0.2, h_far_mm=0.2
+    )
     solver = _solver(mesh, cells, facets)
     result = solver.solve(indentation * _down(dim), label=f"coarse sphere on plane {dim}D")
     penetration = comm.allreduce(float(np.max(-solver.gaps(), initial=0.0)), op=MPI.MAX)
     solver.destroy()
-    print(f"\n{dim}D: force {result.contact_force[-1]:.3e} N, deepest penetration {penetration / indentation:.2%}")
+    print(
+        f"\n{dim}D: force {result.contact_force[-1]:.3e} N, "
+        f"deepest penetration {penetration / indentation:.2%}"
+    )
     assert result.contact_force[-1] > 0  # on the slave (distal) body, pushing it back up
     assert penetration < 0.1 * indentation
 
@@ -123,7 +157,9 @@ def test_touch_offset_closes_the_first_paired_gap(comm, dim):
     """After the geometric first touch (a vertex on a facet), the slave points of a
     coarse mesh are still apart; moving the loaded body rigidly by touch_offset
     closes the first of their gaps, and no more."""
-    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=dim, h_contact_mm=0.2, h_far_mm=0.2)
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(
+        comm, dim=dim, h_contact_mm=0.2, h_far_mm=0.2
+    )
     solver = _solver(mesh, cells, facets)
     d = _down(dim)
     offset = solver.touch_offset(d)
@@ -135,11 +171,14 @@ def test_touch_offset_closes_the_first_paired_gap(comm, dim):
 
 
 def _hertz_2d(comm, unsettled_rtol):
-    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=2, h_contact_mm=0.01, zone_mm=0.1)
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(
+        comm, dim=2, h_contact_mm=0.01, zone_mm=0.1
+    )
     linear = LinearSolverParameters(rtol=1e-12, options_prefix="ranks_")
     parameters = ContactParameters(unsettled_rtol=unsettled_rtol)
     result = _solver(mesh, cells, facets, parameters=parameters, linear_parameters=linear).solve(
-        INDENTATION_MM * _down(2))
+        INDENTATION_MM * _down(2)
+    )
     lo, hi = extremes(result.sigma_h)
     return result.contact_force[-1], max(abs(lo), abs(hi))
 
@@ -154,7 +193,10 @@ def test_one_and_two_ranks_agree(comm, unsettled_rtol):
     parallel = _hertz_2d(comm, unsettled_rtol)
     serial = _hertz_2d(MPI.COMM_SELF, unsettled_rtol) if comm.rank == 0 else None
     serial = comm.bcast(serial, root=0)
-    print(f"\n1 vs 2 ranks: force {parallel[0] / serial[0] - 1:.1e}, peak |sigma_h| {parallel[1] / serial[1] - 1:.1e}")
+    print(
+        f"\n1 vs 2 ranks: force {parallel[0] / serial[0] - 1:.1e}, "
+        f"peak |sigma_h| {parallel[1] / serial[1] - 1:.1e}"
+    )
     assert parallel[0] == pytest.approx(serial[0], rel=1e-6)
     assert parallel[1] == pytest.approx(serial[1], rel=1e-6)
 
@@ -165,18 +207,29 @@ def test_loose_first_iterations_reach_the_accurate_state(comm):
     That ends within the contact tolerance of accurate solves throughout: the paths stop
     their multiplier updates at different iterations, so force and stress agree to the
     allowed penetration (penetration_rtol), not to the Krylov tolerance."""
-    mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=2, h_contact_mm=0.01, zone_mm=0.1)
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(
+        comm, dim=2, h_contact_mm=0.01, zone_mm=0.1
+    )
     solver = _solver(mesh, cells, facets)
     states = []
     for rtol in (ContactParameters().unsettled_rtol, 1e-9):
         solver.parameters = ContactParameters(unsettled_rtol=rtol)
         result = solver.solve(INDENTATION_MM * _down(2))
-        states.append((result.contact_force[-1], max(abs(v) for v in extremes(result.sigma_h)),
-                       comm.allreduce(int(result.active.sum()), op=MPI.SUM), result.krylov_iterations))
+        states.append(
+            (
+                result.contact_force[-1],
+                max(abs(v) for v in extremes(result.sigma_h)),
+                comm.allreduce(int(result.active.sum()), op=MPI.SUM),
+                result.krylov_iterations,
+            )
+        )
     solver.destroy()
     (loose_force, loose_peak, loose_points, loose_its), (force, peak, points, its) = states
-    print(f"\nKrylov iterations: loose first {loose_its}, accurate throughout {its}; points in contact "
-          f"{loose_points} and {points}; force {loose_force / force - 1:.1e}, peak {loose_peak / peak - 1:.1e}")
+    print(
+        f"\nKrylov iterations: loose first {loose_its}, accurate throughout {its}; "
+        f"points in contact {loose_points} and {points}; "
+        f"force {loose_force / force - 1:.1e}, peak {loose_peak / peak - 1:.1e}"
+    )
     tolerance = ContactParameters().penetration_rtol
     assert abs(loose_points - points) <= 0.02 * points
     assert loose_force == pytest.approx(force, rel=tolerance)
@@ -212,17 +265,30 @@ def test_gamg_keeps_the_bodies_apart_in_its_coarse_space(comm):
     coupling: no coarse basis function of the finest prolongator spans both bodies (it
     would move them rigidly together where they press on each other). Aggregated with the
     coupling, on one rank, some do. The two give the same contact state."""
+
     def run(apart):
-        mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=3, h_contact_mm=0.05, zone_mm=0.1)
-        solver = _solver(mesh, cells, facets, parameters=ContactParameters(aggregate_bodies_apart=apart))
+        mesh, cells, facets = hertz_geometries.sphere_on_plane(
+            comm, dim=3, h_contact_mm=0.05, zone_mm=0.1
+        )
+        solver = _solver(
+            mesh, cells, facets, parameters=ContactParameters(aggregate_bodies_apart=apart)
+        )
         result = solver.solve(INDENTATION_MM * _down(3), label="sphere on plane")
-        state = (result.contact_force[-1], _coarse_basis_across_bodies(solver, cells), result.krylov_iterations)
+        state = (
+            result.contact_force[-1],
+            _coarse_basis_across_bodies(solver, cells),
+            result.krylov_iterations,
+        )
         solver.destroy()
         return state
+
     force, across, its = run(apart=True)
     coupled_force, coupled_across, coupled_its = run(apart=False)
-    print(f"\ncoarse basis functions across the bodies: {across} apart, {coupled_across} with the coupling; "
-          f"Krylov iterations {sum(its)} and {sum(coupled_its)}")
+    print(
+        f"\ncoarse basis functions across the bodies: {across} apart, "
+        f"{coupled_across} with the coupling; "
+        f"Krylov iterations {sum(its)} and {sum(coupled_its)}"
+    )
     assert across == 0
     if comm.size == 1:
         assert coupled_across > 0
@@ -231,24 +297,40 @@ def test_gamg_keeps_the_bodies_apart_in_its_coarse_space(comm):
 
 def test_active_set_cap_names_case_and_iteration(comm):
     mesh, cells, facets = hertz_geometries.sphere_on_sphere(comm, dim=2)
-    solver = _solver(mesh, cells, facets, parameters=ContactParameters(max_active_set_iterations=1,
-                                                                       initial_overlap_fraction=0.0))
+    solver = _solver(
+        mesh,
+        cells,
+        facets,
+        parameters=ContactParameters(max_active_set_iterations=1, initial_overlap_fraction=0.0),
+    )
     with pytest.raises(ActiveSetError, match=r"'pose 7'.*iteration 1.*penetration"):
         solver.solve(INDENTATION_MM * _down(2), label="pose 7")
 
 
 def test_krylov_cap_names_case_iteration_and_residual(comm):
     mesh, cells, facets = hertz_geometries.sphere_on_sphere(comm, dim=2)
-    solver = _solver(mesh, cells, facets, linear_parameters=LinearSolverParameters(max_iterations=2))
-    with pytest.raises(KrylovError, match=r"'pose 8', active-set iteration 1: .*DIVERGED_MAX_IT after 2 "
-                                          r"iterations.*residual \d\.\d{3}e[-+]\d\d"):
+    solver = _solver(
+        mesh, cells, facets, linear_parameters=LinearSolverParameters(max_iterations=2)
+    )
+    with pytest.raises(
+        KrylovError,
+        match=r"'pose 8', active-set iteration 1: .*DIVERGED_MAX_IT after 2 "
+        r"iterations.*residual \d\.\d{3}e[-+]\d\d",
+    ):
         solver.solve(INDENTATION_MM * _down(2), label="pose 8")
     solver.destroy()
 
 
-@pytest.mark.parametrize("key,value", [("penalty_factor", -1.0), ("max_active_set_iterations", 0),
-                                       ("penetration_rtol", 2.0), ("search_radius_mm", 0.0),
-                                       ("unsettled_rtol", 0.0)])
+@pytest.mark.parametrize(
+    "key,value",
+    [
+        ("penalty_factor", -1.0),
+        ("max_active_set_iterations", 0),
+        ("penetration_rtol", 2.0),
+        ("search_radius_mm", 0.0),
+        ("unsettled_rtol", 0.0),
+    ],
+)
 def test_parameters_are_validated(key, value):
     with pytest.raises(ValueError, match=key):
         ContactParameters(**{key: value})

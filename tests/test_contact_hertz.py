@@ -42,8 +42,10 @@ DOWN = np.array([0.0, 0.0, -1.0])
 # (1 mm deep) and a 1 mm block, the bodies are less than 7 a deep at 2 % and their
 # approach exceeds a half-space's by 3-5 %, as the block alone under the exact Hertz
 # pressure shows (+3 %, +0.7 % for the 2 mm block).
-BODIES = {"sphere_on_sphere": {"shaft_mm": 1.0},
-          "sphere_on_plane": {"shaft_mm": 1.0, "half_width_mm": 2.0, "depth_mm": 2.0}}
+BODIES = {
+    "sphere_on_sphere": {"shaft_mm": 1.0},
+    "sphere_on_plane": {"shaft_mm": 1.0, "half_width_mm": 2.0, "depth_mm": 2.0},
+}
 
 
 def _axial_hertz(force, depth, E, nu, E_star, R_star):
@@ -63,7 +65,9 @@ def _axial_hertz(force, depth, E, nu, E_star, R_star):
 def _probe(mesh, u, points):
     """u at points, from whichever rank holds them."""
     tree = geometry.bb_tree(mesh, mesh.topology.dim)
-    cells = geometry.compute_colliding_cells(mesh, geometry.compute_collisions_points(tree, points), points)
+    cells = geometry.compute_colliding_cells(
+        mesh, geometry.compute_collisions_points(tree, points), points
+    )
     values, found = np.zeros((len(points), 3)), np.zeros(len(points))
     for i in range(len(points)):
         if len(cells.links(i)):
@@ -79,23 +83,41 @@ def _fit(r, p, a_guess):
     return np.sqrt(c0), np.sqrt(-c0 / c1)
 
 
-def _mesh(comm, build, indentation, facets_per_radius=FACETS_PER_RADIUS, zone_radii=1.06, R_star=RADIUS_MM):
+def _mesh(
+    comm, build, indentation, facets_per_radius=FACETS_PER_RADIUS, zone_radii=1.06, R_star=RADIUS_MM
+):
     """The bodies, meshed at a / facets_per_radius within zone_radii a of the contact
     point, a = sqrt(R_star delta)."""
     a = np.sqrt(R_star * indentation)
-    return build(comm=comm, dim=3, radius_mm=RADIUS_MM, h_contact_mm=a / facets_per_radius,
-                 zone_mm=zone_radii * a, **BODIES[build.__name__])
+    return build(
+        comm=comm,
+        dim=3,
+        radius_mm=RADIUS_MM,
+        h_contact_mm=a / facets_per_radius,
+        zone_mm=zone_radii * a,
+        **BODIES[build.__name__],
+    )
 
 
 def _solve(comm, build, R_star, nu, indentation, refined):
-    mesh, cells, facets = (_mesh(comm, build, indentation, R_star=R_star, **REFINED[build.__name__]) if refined
-                           else _mesh(comm, build, indentation))
-    loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
-                               Surface.PROXIMAL_ARTICULAR, DOWN)
+    mesh, cells, facets = (
+        _mesh(comm, build, indentation, R_star=R_star, **REFINED[build.__name__])
+        if refined
+        else _mesh(comm, build, indentation)
+    )
+    loading.bring_into_contact(
+        mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR, DOWN
+    )
     material = Material(1.1, nu)
-    solver = ContactSolver(mesh, cells, facets, {Body.PROXIMAL: material, Body.DISTAL: material},
-                           [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
-                           Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
+    solver = ContactSolver(
+        mesh,
+        cells,
+        facets,
+        {Body.PROXIMAL: material, Body.DISTAL: material},
+        [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
+        Surface.PROXIMAL_FIXED,
+        Surface.DISTAL_LOADED,
+    )
     return mesh, solver, solver.solve(indentation * DOWN, label=f"{build.__name__} nu={nu}")
 
 
@@ -108,13 +130,24 @@ def _cases():
     more than Boussinesq's, worth -2.5 % of force); the rest is discretisation, shrinking
     with h."""
     cases = []
-    for build, R_star in ((hertz_geometries.sphere_on_sphere, RADIUS_MM / 2), (hertz_geometries.sphere_on_plane, RADIUS_MM)):
+    for build, R_star in (
+        (hertz_geometries.sphere_on_sphere, RADIUS_MM / 2),
+        (hertz_geometries.sphere_on_plane, RADIUS_MM),
+    ):
         for nu in (0.49, 0.3):
             for indentation in INDENTATIONS_MM:
                 refined = build.__name__ in REFINED and nu == 0.49 and indentation > 0.01
-                cases.append(pytest.param(build, R_star, nu, indentation, refined,
-                                          id=f"{build.__name__}-nu{nu}-{indentation / RADIUS_MM:.1%}"
-                                          + ("-refined" if refined else "")))
+                cases.append(
+                    pytest.param(
+                        build,
+                        R_star,
+                        nu,
+                        indentation,
+                        refined,
+                        id=f"{build.__name__}-nu{nu}-{indentation / RADIUS_MM:.1%}"
+                        + ("-refined" if refined else ""),
+                    )
+                )
     return cases
 
 
@@ -133,16 +166,26 @@ def test_hertz(comm, build, R_star, nu, indentation, refined):
     approach = u[0, 2] - u[1, 2]
 
     def predicted(f):
-        return 2 * (_axial_hertz(f, 0.0, E, nu, E_star, R_star) - _axial_hertz(f, depth, E, nu, E_star, R_star))
+        return 2 * (
+            _axial_hertz(f, 0.0, E, nu, E_star, R_star)
+            - _axial_hertz(f, depth, E, nu, E_star, R_star)
+        )
 
     force_hertz = brentq(lambda f: predicted(f) - approach, 1e-3 * force, 1e3 * force)
 
     r = np.concatenate(comm.allgather(np.linalg.norm(solver.pairs.centre[:, :2], axis=1)))
     p = np.concatenate(comm.allgather(result.pressure_mpa))
     p0_fit, a_fit = _fit(r, p, a_hertz)
-    errors = {"force": force / force_hertz - 1, "radius": a_fit / a_hertz - 1, "peak": p0_fit / p0_hertz - 1,
-              "raw peak": result.peak_pressure_mpa / p0_hertz - 1}
-    print(f"\n{build.__name__} nu={nu} delta/R={indentation / RADIUS_MM:.1%}: " + ", ".join(f"{k} {v:+.2%}" for k, v in errors.items()))
+    errors = {
+        "force": force / force_hertz - 1,
+        "radius": a_fit / a_hertz - 1,
+        "peak": p0_fit / p0_hertz - 1,
+        "raw peak": result.peak_pressure_mpa / p0_hertz - 1,
+    }
+    print(
+        f"\n{build.__name__} nu={nu} delta/R={indentation / RADIUS_MM:.1%}: "
+        + ", ".join(f"{k} {v:+.2%}" for k, v in errors.items())
+    )
     assert abs(errors["force"]) < 0.05
     assert abs(errors["radius"]) < 0.10
     assert abs(errors["peak"]) < 0.10
@@ -171,14 +214,23 @@ def test_block_under_hertz_pressure(comm):
     v = ufl.TestFunction(V)
     load = -p * v[2] * ds(int(Surface.PROXIMAL_ARTICULAR))
     # The distal body is unloaded; clamping its end only keeps the system regular.
-    bcs = [dirichlet(V, facets, tag, np.zeros(3)) for tag in (Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)]
-    problem = LinearProblem(elasticity.bilinear, load, bcs=bcs,
-                            petsc_options={"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": 1e-10})
+    bcs = [
+        dirichlet(V, facets, tag, np.zeros(3))
+        for tag in (Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED)
+    ]
+    problem = LinearProblem(
+        elasticity.bilinear,
+        load,
+        bcs=bcs,
+        petsc_options={"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": 1e-10},
+    )
     u = problem.solve()
 
     depth = 3 * a
     w = _probe(mesh, u, np.array([[0, 0, -1e-6], [0, 0, -depth]]))[:, 2]
-    boussinesq = _axial_hertz(force, 0.0, E, nu, E_star, RADIUS_MM) - _axial_hertz(force, depth, E, nu, E_star, RADIUS_MM)
+    boussinesq = _axial_hertz(force, 0.0, E, nu, E_star, RADIUS_MM) - _axial_hertz(
+        force, depth, E, nu, E_star, RADIUS_MM
+    )
     error = (w[1] - w[0]) / boussinesq - 1
     print(f"\nblock under Hertz pressure: w(0) - w(3a) {error:+.2%} off Boussinesq")
     assert abs(error) < 0.015

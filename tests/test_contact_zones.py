@@ -60,8 +60,9 @@ def test_refined_mesh_resolves_the_zone(comm, dim):
     puts `contact_facets` of them across it (within 35 %: a mesh generator
     meets a size field only approximately), and the mesh is coarser away."""
     n = 8 if dim == 2 else 4
-    joint = models.hinge(dim=dim, capsule=None, mesh=MeshSize(size_mm=0.0625 if dim == 2 else 0.1,
-                                                               contact_facets=n))
+    joint = models.hinge(
+        dim=dim, capsule=None, mesh=MeshSize(size_mm=0.0625 if dim == 2 else 0.1, contact_facets=n)
+    )
     jm0, zones = _zones(joint, comm, [{"sagittal_deg": 45.0}])
     jm = models.create_mesh(joint, comm, zones=zones)
     mesh, tdim = jm.mesh, jm.mesh.topology.dim
@@ -73,12 +74,17 @@ def test_refined_mesh_resolves_the_zone(comm, dim):
     inside = centre < zones[0].zone_radius_mm
     wanted = zones[0].facet_size_mm(n)
     inside_mean = comm.allreduce(float(edge[inside].sum()), op=MPI.SUM) / comm.allreduce(
-        int(inside.sum()), op=MPI.SUM)
+        int(inside.sum()), op=MPI.SUM
+    )
     assert inside_mean == pytest.approx(wanted, rel=0.35)
     far = centre > 0.4
-    far_mean = comm.allreduce(float(edge[far].sum()), op=MPI.SUM) / comm.allreduce(int(far.sum()), op=MPI.SUM)
+    far_mean = comm.allreduce(float(edge[far].sum()), op=MPI.SUM) / comm.allreduce(
+        int(far.sum()), op=MPI.SUM
+    )
     assert far_mean > 2 * inside_mean
-    assert jm.mesh.topology.index_map(tdim).size_global > jm0.mesh.topology.index_map(tdim).size_global
+    assert (
+        jm.mesh.topology.index_map(tdim).size_global > jm0.mesh.topology.index_map(tdim).size_global
+    )
 
 
 def test_size_law_grades_out_of_the_zone():
@@ -96,7 +102,9 @@ def test_levels_and_range_checks():
     assert fine.contact_facets == 2 * default.contact_facets
     assert default.refined(2) == fine
     for bad in (-1, 2.0, True, MeshSize.MAX_CONTACT_FACETS + 1):
-        with pytest.raises(ParameterError, match=r"mesh\.contact_facets = .* allowed a whole number in \[0, 64\]"):
+        with pytest.raises(
+            ParameterError, match=r"mesh\.contact_facets = .* allowed a whole number in \[0, 64\]"
+        ):
             MeshSize(contact_facets=bad)
     with pytest.raises(ParameterError, match=r"mesh\.contact_grading"):
         MeshSize(contact_grading=0.0)

@@ -7,6 +7,7 @@ from dolfinx import fem, la, mesh
 from dolfinx.fem import petsc
 from petsc4py import PETSc
 
+from models import ParameterError
 from solvers import linear
 from solvers.elasticity import Elasticity, Material, displacement_space, rigid_body_modes
 from solvers.stress import HydrostaticStress, extremes
@@ -25,7 +26,9 @@ def _block_system(comm, dim, material, conditions, degree=2):
     being the boundary facets at x[axis] = where: the system (A, b), its space and the law."""
     domain = _block(comm, dim)
     n_cells = domain.topology.index_map(dim).size_local
-    tags = mesh.meshtags(domain, dim, np.arange(n_cells, dtype=np.int32), np.ones(n_cells, dtype=np.int32))
+    tags = mesh.meshtags(
+        domain, dim, np.arange(n_cells, dtype=np.int32), np.ones(n_cells, dtype=np.int32)
+    )
     V = displacement_space(domain, degree)
     law = Elasticity(V, tags, {1: material})
 
@@ -36,7 +39,9 @@ def _block_system(comm, dim, material, conditions, degree=2):
     A = petsc.assemble_matrix(law.a, bcs=bcs)
     A.assemble()
     A.setNearNullSpace(rigid_body_modes(V)[0])
-    b = la.create_petsc_vector(V.dofmap.index_map, V.dofmap.index_map_bs)  # ghosted, for the lifting
+    b = la.create_petsc_vector(
+        V.dofmap.index_map, V.dofmap.index_map_bs
+    )  # ghosted, for the lifting
     b.set(0.0)
     petsc.apply_lifting(b, [law.a], [bcs])
     b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
@@ -45,22 +50,30 @@ def _block_system(comm, dim, material, conditions, degree=2):
 
 
 def _uniaxial(comm, dim, material):
-    """Compress along the last axis by STRAIN with frictionless (sliding) ends and symmetry planes."""
+    """Compress along the last axis by STRAIN with frictionless (sliding) ends and
+    symmetry planes."""
     height = 2.0
 
     def conditions(V, face):
-        # Each axis held normal to its plane at 0; the last one also displaced on top. Lateral faces free.
-        bcs = [fem.dirichletbc(0.0, fem.locate_dofs_topological(V.sub(a), dim - 1, face(a, 0.0)), V.sub(a))
-               for a in range(dim)]
+        # Each axis held normal to its plane at 0; the last one also displaced on top.
+        # Lateral faces free.
+        bcs = [
+            fem.dirichletbc(
+                0.0, fem.locate_dofs_topological(V.sub(a), dim - 1, face(a, 0.0)), V.sub(a)
+            )
+            for a in range(dim)
+        ]
         top = fem.locate_dofs_topological(V.sub(dim - 1), dim - 1, face(dim - 1, height))
         return bcs + [fem.dirichletbc(STRAIN * height, top, V.sub(dim - 1))]
 
     A, b, V, law = _block_system(comm, dim, material, conditions)
     u = fem.Function(V)
-    ksp = linear.create_ksp(comm, A, linear.LinearSolverParameters(rtol=1e-12, options_prefix="uniaxial_"), V)
+    ksp = linear.create_ksp(
+        comm, A, linear.LinearSolverParameters(rtol=1e-12, options_prefix="uniaxial_"), V
+    )
     linear.solve(ksp, b, u.x.petsc_vec)
     u.x.scatter_forward()
-    ksp.destroy()
+    linear.destroy(ksp)
     return HydrostaticStress(law, u).project()
 
 
@@ -70,7 +83,8 @@ def test_uniaxial_compression_hydrostatic_stress(comm, dim, nu):
     material = Material(1.1, nu)
     sigma_h = _uniaxial(comm, dim, material)
     E = material.E_MPa
-    # 3D: sigma_zz = E eps, the rest zero. Plane strain: sigma_yy = E/(1-nu^2) eps, sigma_zz = nu sigma_yy.
+    # 3D: sigma_zz = E eps, the rest zero.
+    # Plane strain: sigma_yy = E/(1-nu^2) eps, sigma_zz = nu sigma_yy.
     axial = E * STRAIN if dim == 3 else E / (1 - nu**2) * STRAIN
     expected = axial / 3 if dim == 3 else (1 + nu) * axial / 3
     lo, hi = extremes(sigma_h)
@@ -92,8 +106,10 @@ def _sheared_block(comm, dim, degree=2):
     shear[0] = 0.01
 
     def conditions(V, face):
-        return [fem.dirichletbc(value, fem.locate_dofs_topological(V, dim - 1, face(dim - 1, where)), V)
-                for where, value in ((0.0, np.zeros(dim)), (2.0, shear))]
+        return [
+            fem.dirichletbc(value, fem.locate_dofs_topological(V, dim - 1, face(dim - 1, where)), V)
+            for where, value in ((0.0, np.zeros(dim)), (2.0, shear))
+        ]
 
     A, b, V, _ = _block_system(comm, dim, Material(1.1, 0.49), conditions, degree)
     return A, b, V
@@ -101,11 +117,13 @@ def _sheared_block(comm, dim, degree=2):
 
 def _solve(comm, system, method):
     A, b, V = system
-    parameters = linear.LinearSolverParameters(method=method, rtol=1e-12, options_prefix=f"shear{V.mesh.geometry.dim}_{method}_")
+    parameters = linear.LinearSolverParameters(
+        method=method, rtol=1e-12, options_prefix=f"shear{V.mesh.geometry.dim}_{method}_"
+    )
     ksp = linear.create_ksp(comm, A, parameters, V)
     x = A.createVecRight()
     its = linear.solve(ksp, b, x)
-    ksp.destroy()
+    linear.destroy(ksp)
     return x, its
 
 
@@ -125,13 +143,25 @@ def test_pmg_needs_quadratic_space(comm):
         _solve(comm, _sheared_block(comm, 2, degree=1), "pmg")
 
 
-def test_unknown_method_names_the_choices():
-    with pytest.raises(ValueError, match="method must be one of"):
-        linear.LinearSolverParameters(method="ilu")
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("method", "ilu"),
+        ("rtol", 0.0),
+        ("rtol", True),
+        ("max_iterations", 0),
+        ("max_iterations", 100.0),
+        ("options_prefix", "-contact_"),
+        ("extra_options", {"pc_type": None}),
+    ],
+)
+def test_bad_parameters_name_key_and_range(key, value):
+    with pytest.raises(ParameterError, match=rf"^{key}[.\w]* = .* is out of range: allowed "):
+        linear.LinearSolverParameters(**{key: value})
 
 
 def test_a_solver_does_not_inherit_the_defaults_of_another_method(comm):
-    """"auto" under one prefix is the p-multigrid in 2D and GAMG in 3D; a 3D solver made
+    """ "auto" under one prefix is the p-multigrid in 2D and GAMG in 3D; a 3D solver made
     after a 2D one once ran the p-multigrid's options as a one-level multigrid."""
     A2, _, V2 = _sheared_block(comm, 2)
     A3, _, V3 = _sheared_block(comm, 3)
@@ -139,19 +169,50 @@ def test_a_solver_does_not_inherit_the_defaults_of_another_method(comm):
     solvers = [linear.create_ksp(comm, A, parameters, V) for A, V in ((A2, V2), (A3, V3), (A2, V2))]
     types = [ksp.getPC().getType() for ksp in solvers]
     for ksp in solvers:
-        ksp.destroy()
+        linear.destroy(ksp)
     assert types == ["mg", "gamg", "mg"]
 
 
+def _own_value(ksp, key, default=-1.0):
+    return PETSc.Options().getReal(ksp.getOptionsPrefix() + key, default)
+
+
 def test_a_users_option_set_after_a_solver_is_kept(comm):
-    """A key create_ksp wrote as a default, then set by the user, is the user's."""
+    """A key create_ksp writes as a default, set by the user (under the public prefix,
+    as on the command line), is the user's: kept, and used by the next solver; the
+    solver made before keeps its own."""
     A, _, V = _sheared_block(comm, 3)
     parameters = linear.LinearSolverParameters(method="gamg", options_prefix="kept_")
     options = PETSc.Options()
     first = linear.create_ksp(comm, A, parameters, V)
     options["kept_pc_gamg_threshold"] = 0.05
-    second = linear.create_ksp(comm, A, parameters, V)
-    value = options.getReal("kept_pc_gamg_threshold", -1.0)
-    for ksp in (first, second):
-        ksp.destroy()
+    options["kept_ksp_type"] = "gmres"
+    try:
+        second = linear.create_ksp(comm, A, parameters, V)
+        value = options.getReal("kept_pc_gamg_threshold", -1.0)
+        thresholds = [_own_value(ksp, "pc_gamg_threshold") for ksp in (first, second)]
+        types = [ksp.getType() for ksp in (first, second)]
+        for ksp in (first, second):
+            linear.destroy(ksp)
+    finally:
+        options.delValue("kept_pc_gamg_threshold")
+        options.delValue("kept_ksp_type")
     assert value == 0.05
+    assert thresholds == [0.02, 0.05]
+    assert types == ["cg", "gmres"]
+
+
+def test_a_solvers_options_are_its_own_and_go_with_it(comm):
+    """Each solver's options live under a prefix of its own below the public one, and
+    destroy() removes them: nothing is left in the options database."""
+    A, _, V = _sheared_block(comm, 2)
+    options = PETSc.Options()
+    before = set(options.getAll())
+    parameters = linear.LinearSolverParameters(options_prefix="scoped_")
+    solvers = [linear.create_ksp(comm, A, parameters, V) for _ in range(2)]
+    prefixes = [ksp.getOptionsPrefix() for ksp in solvers]
+    assert prefixes[0] != prefixes[1] and all(p.startswith("scoped_") for p in prefixes)
+    assert all(options.getString(p + "ksp_type") == "cg" for p in prefixes)
+    for ksp in solvers:
+        linear.destroy(ksp)
+    assert set(options.getAll()) == before

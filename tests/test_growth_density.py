@@ -1,11 +1,17 @@
 """Chondrocyte density: the paper's cubic, its linear fit, and xi along a rudiment."""
 
+import dolfinx
 import numpy as np
 import pytest
 
-import dolfinx
-
-from growth.density import CUBIC, DensityParameters, axial_coordinate, density, linear_fit, set_density
+from growth.density import (
+    CUBIC,
+    DensityParameters,
+    axial_coordinate,
+    density,
+    linear_fit,
+    set_density,
+)
 from test_growth_meshes import SPACING, blocks
 
 K = 11e-3
@@ -39,8 +45,10 @@ def test_xi_is_one_at_the_articular_end(comm, dim):
     V = dolfinx.fem.functionspace(mesh, ("Lagrange", 1))
     cd = dolfinx.fem.Function(V)
     params = DensityParameters()
-    rudiments = {1: ([1.0, 0.5, 0.5][:dim], [-1.0, 0, 0][:dim]),
-                 2: ([SPACING, 0.5, 0.5][:dim], [1.0, 0, 0][:dim])}
+    rudiments = {
+        1: ([1.0, 0.5, 0.5][:dim], [-1.0, 0, 0][:dim]),
+        2: ([SPACING, 0.5, 0.5][:dim], [1.0, 0, 0][:dim]),
+    }
     for body, (apex, axis) in rudiments.items():
         set_density(cd, tags, body, apex, axis, 1.0, params)
     x = V.tabulate_dof_coordinates()
@@ -60,9 +68,14 @@ def test_xi_direction_is_a_parameter():
     assert np.allclose(articular, [1, 0.875, 0, 1]) and np.allclose(far, 1 - articular)
 
 
-@pytest.mark.parametrize("key, value, allowed", [("k_per_step", -1.0, "> 0"),
-                                                 ("profile", "quartic", "'cubic' or 'linear'"),
-                                                 ("xi_one_at", "middle", "'articular' or 'far'")])
+@pytest.mark.parametrize(
+    "key, value, allowed",
+    [
+        ("k_per_step", -1.0, "> 0"),
+        ("profile", "quartic", "'cubic' or 'linear'"),
+        ("xi_one_at", "middle", "'articular' or 'far'"),
+    ],
+)
 def test_bad_parameters_are_named(key, value, allowed):
     with pytest.raises(ValueError, match=f"{key} = {value!r}.*{allowed}"):
         DensityParameters(**{key: value})

@@ -1,15 +1,13 @@
 """Growth eigenstrain on free bodies: closed forms, no support, independence."""
 
-import numpy as np
-import pytest
-from mpi4py import MPI
-from petsc4py import PETSc
-
 import dolfinx
 import dolfinx.fem.petsc
+import numpy as np
+import pytest
 import ufl
+from mpi4py import MPI
 
-from growth.eigenstrain import EigenstrainParameters, GrowthProblem, stress
+from growth.eigenstrain import EigenstrainParameters, GrowthProblem, growth_stress
 from test_growth_meshes import SPACING, blocks
 
 PARAMS = EigenstrainParameters()
@@ -65,8 +63,9 @@ def relative_stress(u, eps_g, tags, body, eg_scale):
     mesh = u.function_space.mesh
     gdim = mesh.geometry.dim
     dx = ufl.Measure("dx", domain=mesh, subdomain_data=tags)(body)
-    s = stress(u, eps_g, PARAMS)
-    reference = (gdim * PARAMS.lmbda_MPa + 2 * PARAMS.mu_MPa) * eg_scale * np.sqrt(gdim)
+    s = growth_stress(u, eps_g, PARAMS.material)
+    material = PARAMS.material
+    reference = (gdim * material.lmbda_MPa + 2 * material.mu_MPa) * eg_scale * np.sqrt(gdim)
     return np.sqrt(integral(mesh, ufl.inner(s, s) * dx) / integral(mesh, 1.0 * dx)) / reference
 
 
@@ -74,7 +73,9 @@ def relative_stress(u, eps_g, tags, body, eg_scale):
 def test_uniform_growth_is_a_stress_free_uniform_expansion(comm, dim):
     mesh, tags = blocks(comm, dim, n=MESH_SIZE[dim])
     eg = {1: 0.01, 2: 0.03}  # two bodies, each expanding about its own point
-    eps_g = growth_strain(mesh, tags, {b: (lambda x, e=e: np.full(x.shape[1], e)) for b, e in eg.items()})
+    eps_g = growth_strain(
+        mesh, tags, {b: (lambda x, e=e: np.full(x.shape[1], e)) for b, e in eg.items()}
+    )
     problem = GrowthProblem(mesh, tags, eps_g)
     u = problem.solve()
     for body, e in eg.items():
@@ -124,7 +125,7 @@ def test_non_uniform_growth_has_no_support(comm, dim):
     V = u.function_space
     v = ufl.TestFunction(V)
     dx = ufl.Measure("dx", domain=mesh, subdomain_data=tags)((1, 2))
-    sigma = stress(u, eps_g, PARAMS)
+    sigma = growth_stress(u, eps_g, PARAMS.material)
 
     def nodal(form):
         vec = dolfinx.fem.Function(V)
@@ -135,7 +136,9 @@ def test_non_uniform_growth_has_no_support(comm, dim):
 
     reaction = nodal(ufl.inner(sigma, ufl.sym(ufl.grad(v))) * dx)
     # C : (eps_g I) = (dim lambda + 2 mu) eps_g I, tested against eps(v)
-    load = nodal((dim * PARAMS.lmbda_MPa + 2 * PARAMS.mu_MPa) * eps_g * ufl.div(v) * dx)
+    load = nodal(
+        (dim * PARAMS.material.lmbda_MPa + 2 * PARAMS.material.mu_MPa) * eps_g * ufl.div(v) * dx
+    )
     for body in (1, 2):
         x, r = body_nodes(reaction, tags, body)
         b = body_nodes(load, tags, body)[1]
@@ -151,7 +154,9 @@ def test_non_uniform_growth_has_no_support(comm, dim):
         chi.x.array[tags.find(body)] = 1.0
         t = sigma * ufl.FacetNormal(mesh)
         traction = [integral(mesh, chi * t[i] * ufl.ds) for i in range(dim)]
-        assert np.abs(traction).max() < 1e-6 * integral(mesh, chi * ufl.sqrt(ufl.dot(t, t)) * ufl.ds)
+        assert np.abs(traction).max() < 1e-6 * integral(
+            mesh, chi * ufl.sqrt(ufl.dot(t, t)) * ufl.ds
+        )
 
         rigid, deformation = rigid_fit(comm, *body_nodes(u, tags, body))
         assert rigid < 1e-10 * deformation
@@ -165,14 +170,20 @@ def test_bodies_grow_independently_and_the_capsule_not_at_all(comm, dim):
     eps_g = growth_strain(mesh, tags, {1: quadratic, 3: lambda x: np.full(x.shape[1], 0.05)})
     u = GrowthProblem(mesh, tags, eps_g).solve()
     alone_mesh, alone_tags = blocks(comm, dim, n=MESH_SIZE[dim], count=1)
-    alone = GrowthProblem(alone_mesh, alone_tags, growth_strain(alone_mesh, alone_tags, {1: quadratic}),
-                          bodies=(1,)).solve()
+    alone = GrowthProblem(
+        alone_mesh, alone_tags, growth_strain(alone_mesh, alone_tags, {1: quadratic}), bodies=(1,)
+    ).solve()
     u_max = comm.allreduce(np.abs(body_nodes(u, tags, 1)[1]).max(initial=0.0), op=MPI.MAX)
     for body in (2, 3):
-        assert comm.allreduce(np.abs(body_nodes(u, tags, body)[1]).max(initial=0.0), op=MPI.MAX) < 1e-10 * u_max
+        assert (
+            comm.allreduce(np.abs(body_nodes(u, tags, body)[1]).max(initial=0.0), op=MPI.MAX)
+            < 1e-10 * u_max
+        )
     # The proximal block moves exactly as when it is alone.
-    norms = [integral(m, ufl.inner(w, w) * ufl.Measure("dx", domain=m, subdomain_data=t)(1))
-             for m, t, w in ((mesh, tags, u), (alone_mesh, alone_tags, alone))]
+    norms = [
+        integral(m, ufl.inner(w, w) * ufl.Measure("dx", domain=m, subdomain_data=t)(1))
+        for m, t, w in ((mesh, tags, u), (alone_mesh, alone_tags, alone))
+    ]
     assert norms[0] == pytest.approx(norms[1], rel=1e-8)
 
 
@@ -200,6 +211,14 @@ def test_same_numbers_on_any_number_of_ranks(comm, dim, ghosted):
         eps_g = growth_strain(mesh, tags, {1: quadratic, 2: lambda x: 0.02 - 0.01 * x[0]})
         u = GrowthProblem(mesh, tags, eps_g, params=EigenstrainParameters(rtol=1e-12)).solve()
         dx = ufl.Measure("dx", domain=mesh, subdomain_data=tags)
-        results.append([integral(mesh, f) for f in
-                        (ufl.inner(u, u) * dx(1), ufl.inner(u, u) * dx(2), u[0] * ufl.SpatialCoordinate(mesh)[1] * dx(1))])
+        results.append(
+            [
+                integral(mesh, f)
+                for f in (
+                    ufl.inner(u, u) * dx(1),
+                    ufl.inner(u, u) * dx(2),
+                    u[0] * ufl.SpatialCoordinate(mesh)[1] * dx(1),
+                )
+            ]
+        )
     assert results[0] == pytest.approx(results[1], rel=1e-8)

@@ -1,9 +1,8 @@
 """Growth law: signs of the mechanical rate, the mean over poses, the biological share."""
 
+import dolfinx
 import numpy as np
 import pytest
-
-import dolfinx
 
 from growth.law import GrowthLawParameters, Phase, biological_share, growth_rates
 from test_growth_meshes import blocks
@@ -88,4 +87,44 @@ def test_stresses_may_come_from_another_p1_space(fields):
     sigma.interpolate(lambda x: -0.1 * x[0] + 0.05 * x[1])
     rates = growth_rates(cd, [sigma], Phase.STATIC, GrowthLawParameters())
     x = cd.function_space.tabulate_dof_coordinates()
-    assert np.allclose(rates.mechanical.x.array, CD * (-0.1 * x[:, 0] + 0.05 * x[:, 1]), rtol=1e-12, atol=1e-16)
+    assert np.allclose(
+        rates.mechanical.x.array, CD * (-0.1 * x[:, 0] + 0.05 * x[:, 1]), rtol=1e-12, atol=1e-16
+    )
+
+
+def test_varying_fields_and_tension_node_by_node(fields):
+    """Cd and sigma_h varying over the rudiments, sigma_h compressive on one and in
+    tension on the other: node by node, tension promotes static growth and inhibits
+    dynamic growth (the signs of eqs. 3-4), and each share is the ratio of the
+    integrals of the nodal rates."""
+    tags, cd, uniform = fields
+    V = cd.function_space
+    y = V.tabulate_dof_coordinates()[:, 1]
+    distal = dolfinx.fem.locate_dofs_topological(V, 2, tags.find(2))
+    cd.x.array[:] = CD * (1 + 0.5 * y)
+    sigma = uniform(0.0)
+    sigma.x.array[:] = -0.2 * (1 + y)  # compression on the proximal block ...
+    sigma.x.array[distal] = 0.3 * (1 + y[distal])  # ... tension on the distal one
+    tension = sigma.x.array > 0
+    w, dt = 0.5, 0.5
+    # The blocks are unit squares, the fields depend on y alone: the integral of a P1
+    # field over a block is the trapezoidal rule over the rows of nodes (n = 4).
+    rows = np.linspace(0.0, 1.0, 5)
+
+    def trapezoid(f):
+        return float(np.sum((f[1:] + f[:-1]) / 2 * np.diff(rows)))
+
+    for phase, sign in ((Phase.STATIC, 1.0), (Phase.DYNAMIC, -1.0)):
+        rates = growth_rates(cd, [sigma], phase, GrowthLawParameters(weight_per_MPa=w, dt_steps=dt))
+        mechanical = sign * w * cd.x.array * sigma.x.array
+        np.testing.assert_allclose(rates.mechanical.x.array, mechanical, rtol=1e-14, atol=0)
+        np.testing.assert_allclose(
+            rates.strain.x.array, dt * (cd.x.array + mechanical), rtol=1e-14, atol=0
+        )
+        more = rates.strain.x.array > dt * cd.x.array
+        # Static: compression inhibits, tension promotes; dynamic: the other way round.
+        assert np.array_equal(more, tension if phase == Phase.STATIC else ~tension)
+        for body, stress in ((1, -0.2), (2, 0.3)):
+            B = trapezoid(CD * (1 + 0.5 * rows))
+            M = trapezoid(w * CD * (1 + 0.5 * rows) * abs(stress) * (1 + rows))
+            assert biological_share(rates, tags, body) == pytest.approx(B / (B + M), rel=1e-12)

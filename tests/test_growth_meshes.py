@@ -7,12 +7,11 @@ A graph partitioner would keep each block whole on one rank, so the blocks
 are cut into slabs across y, one per rank: every body spans every rank.
 """
 
+import basix.ufl
+import dolfinx
 import numpy as np
 import pytest
 from mpi4py import MPI
-
-import basix.ufl
-import dolfinx
 
 SPACING = 1.5  # block pitch along x: unit blocks with a 0.5 gap
 
@@ -52,7 +51,9 @@ def blocks(comm, dim: int, n: int = 4, count: int = 2, ghosted: bool = True):
     else:
         x, cells = np.empty((0, dim)), np.empty((0, cells1.shape[1]), dtype=np.int64)
     element = basix.ufl.element("Lagrange", one.basix_cell(), 1, shape=(dim,))
-    mesh = dolfinx.mesh.create_mesh(comm, cells, x, element, partitioner=slab_partitioner(x, ghosted))
+    mesh = dolfinx.mesh.create_mesh(
+        comm, cells, x, element, partitioner=slab_partitioner(x, ghosted)
+    )
     mesh.topology.create_connectivity(dim, dim)  # for locate_dofs_topological on cells
     imap = mesh.topology.index_map(dim)
     local = np.arange(imap.size_local + imap.num_ghosts, dtype=np.int32)

@@ -1,12 +1,11 @@
 """Mesh warp by the growth displacement, and the mean-ratio quality."""
 
-import numpy as np
-import pytest
-from mpi4py import MPI
-
 import basix.ufl
 import dolfinx
+import numpy as np
+import pytest
 import ufl
+from mpi4py import MPI
 
 from growth.eigenstrain import GrowthProblem
 from growth.warp import QualityParameters, mean_ratio, needs_remesh, orientation, warp
@@ -25,7 +24,9 @@ def volumes(mesh, tags):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_uniform_growth_scales_each_volume_by_the_closed_form(comm, dim, ghosted):
     mesh, tags = blocks(comm, dim, n=MESH_SIZE[dim], ghosted=ghosted)
-    eps_g = growth_strain(mesh, tags, {b: (lambda x, e=e: np.full(x.shape[1], e)) for b, e in GROWTH.items()})
+    eps_g = growth_strain(
+        mesh, tags, {b: (lambda x, e=e: np.full(x.shape[1], e)) for b, e in GROWTH.items()}
+    )
     u = GrowthProblem(mesh, tags, eps_g).solve()
     before, quality = volumes(mesh, tags), mean_ratio(mesh)
     warp(mesh, u)
@@ -59,8 +60,10 @@ def simplex(comm, points):
     return dolfinx.mesh.create_mesh(comm, cells, points, element)
 
 
-EQUILATERAL = {2: [[0, 0], [1, 0], [0.5, np.sqrt(3) / 2]],
-               3: [[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]}
+EQUILATERAL = {
+    2: [[0, 0], [1, 0], [0.5, np.sqrt(3) / 2]],
+    3: [[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]],
+}
 
 
 def worst(mesh, reference=None):

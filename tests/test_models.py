@@ -23,7 +23,11 @@ def body_measure(jm, body):
 
 def rudiment_measure(R, L, dim):
     """Cylinder plus hemisphere (3D); rectangle plus half disc (2D)."""
-    return math.pi * R**2 * (L - R) + 2 / 3 * math.pi * R**3 if dim == 3 else 2 * R * (L - R) + math.pi * R**2 / 2
+    return (
+        math.pi * R**2 * (L - R) + 2 / 3 * math.pi * R**3
+        if dim == 3
+        else 2 * R * (L - R) + math.pi * R**2 / 2
+    )
 
 
 def truncated_ball_measure(rc, h, dim):
@@ -33,6 +37,7 @@ def truncated_ball_measure(rc, h, dim):
 
 
 # --- Volumes against closed forms, default mesh size -----------------------
+
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_hinge_rudiment_volumes(comm, dim):
@@ -48,9 +53,17 @@ def test_ball_and_socket_volumes_with_capsule(comm, dim):
     joint = models.ball_and_socket(dim=dim, sagittal_deg=40.0)
     jm = models.create_mesh(joint, comm)
     plate, rud, cap = joint.plate, joint.rudiment, joint.capsule
-    exact_plate = math.pi * plate.radius_mm**2 * plate.thickness_mm if dim == 3 else 2 * plate.radius_mm * plate.thickness_mm
+    exact_plate = (
+        math.pi * plate.radius_mm**2 * plate.thickness_mm
+        if dim == 3
+        else 2 * plate.radius_mm * plate.thickness_mm
+    )
     exact_distal = rudiment_measure(rud.radius_mm, rud.length_mm, dim)
-    exact_capsule = truncated_ball_measure(cap.diameter_mm / 2, cap.truncation_mm, dim) - exact_plate - exact_distal
+    exact_capsule = (
+        truncated_ball_measure(cap.diameter_mm / 2, cap.truncation_mm, dim)
+        - exact_plate
+        - exact_distal
+    )
     assert body_measure(jm, Body.PROXIMAL) == pytest.approx(exact_plate, rel=0.01)
     assert body_measure(jm, Body.DISTAL) == pytest.approx(exact_distal, rel=0.01)
     # The capsule's outer sphere is faceted at the coarse capsule size (it is
@@ -61,14 +74,19 @@ def test_ball_and_socket_volumes_with_capsule(comm, dim):
 # --- Tags: present, non-empty, on the boundary of the body they name -------
 
 CONFIGURATIONS = [
-    models.hinge(dim=3, mesh=COARSE), models.hinge(dim=2, mesh=COARSE),
-    models.ball_and_socket(dim=3, mesh=COARSE), models.ball_and_socket(dim=2, mesh=COARSE),
-    models.paralysis(dim=3, mesh=COARSE), models.paralysis(dim=2, angle_deg=-60.0, mesh=COARSE),
+    models.hinge(dim=3, mesh=COARSE),
+    models.hinge(dim=2, mesh=COARSE),
+    models.ball_and_socket(dim=3, mesh=COARSE),
+    models.ball_and_socket(dim=2, mesh=COARSE),
+    models.paralysis(dim=3, mesh=COARSE),
+    models.paralysis(dim=2, angle_deg=-60.0, mesh=COARSE),
     models.hinge(dim=3, angle_deg=120.0, capsule=None, mesh=COARSE),
 ]
 
 
-@pytest.mark.parametrize("joint", CONFIGURATIONS, ids=lambda j: f"{j.kind}-{j.dim}d-{j.sagittal_deg:g}")
+@pytest.mark.parametrize(
+    "joint", CONFIGURATIONS, ids=lambda j: f"{j.kind}-{j.dim}d-{j.sagittal_deg:g}"
+)
 def test_tags_present_and_on_their_body(comm, joint):
     jm = models.create_mesh(joint, comm)
     mesh, tdim = jm.mesh, jm.mesh.topology.dim
@@ -98,10 +116,13 @@ def test_tags_present_and_on_their_body(comm, joint):
 
 # --- The 2D model is the sagittal section of the 3D one ---------------------
 
+
 def boundary_tree(jm, body):
     """Bounding-box trees of the exterior facets of one body."""
     mesh, tdim = jm.mesh, jm.mesh.topology.dim
-    facets = jm.facet_tags.indices[np.isin(jm.facet_tags.values, [int(s) for s in SURFACES_OF[body]])]
+    facets = jm.facet_tags.indices[
+        np.isin(jm.facet_tags.values, [int(s) for s in SURFACES_OF[body]])
+    ]
     tree = dolfinx.geometry.bb_tree(mesh, tdim - 1, facets)
     midpoints = dolfinx.geometry.create_midpoint_tree(mesh, tdim - 1, facets)
     return facets, tree, midpoints
@@ -114,8 +135,12 @@ def distance_to_boundary(jm, body, points3):
     closest = dolfinx.geometry.compute_closest_entity(tree, midpoints, mesh, points3)
     nodes = dolfinx.mesh.entities_to_geometry(mesh, tdim - 1, closest, False)
     x = mesh.geometry.x
-    return np.array([np.linalg.norm(dolfinx.geometry.compute_distance_gjk(x[n], p))
-                     for n, p in zip(nodes, points3)])
+    return np.array(
+        [
+            np.linalg.norm(dolfinx.geometry.compute_distance_gjk(x[n], p))
+            for n, p in zip(nodes, points3)
+        ]
+    )
 
 
 def section_points(jm, body):
@@ -126,7 +151,7 @@ def section_points(jm, body):
     points = []
     for a, b in ((0, 1), (1, 2), (2, 0)):
         ya, yb = tri[:, a, 1], tri[:, b, 1]
-        crossing = (ya * yb < 0)
+        crossing = ya * yb < 0
         t = ya[crossing] / (ya[crossing] - yb[crossing])
         p = tri[crossing, a] + t[:, None] * (tri[crossing, b] - tri[crossing, a])
         points.append(p[:, [0, 2]])
@@ -142,7 +167,9 @@ def test_2d_is_the_3d_midline_section(make):
     tolerance = joint3.mesh.size_mm * joint3.mesh.far_ratio
     for body in (Body.PROXIMAL, Body.DISTAL):
         # 2D outline -> 3D surface.
-        facets2 = jm2.facet_tags.indices[np.isin(jm2.facet_tags.values, [int(s) for s in SURFACES_OF[body]])]
+        facets2 = jm2.facet_tags.indices[
+            np.isin(jm2.facet_tags.values, [int(s) for s in SURFACES_OF[body]])
+        ]
         nodes2 = np.unique(dolfinx.mesh.entities_to_geometry(jm2.mesh, 1, facets2, False))
         outline2 = jm2.mesh.geometry.x[nodes2][:, :2]
         as_3d = np.column_stack([outline2[:, 0], np.zeros(len(outline2)), outline2[:, 1]])
@@ -156,28 +183,54 @@ def test_2d_is_the_3d_midline_section(make):
 
 # --- Bad parameters: a clear error naming key and range, before Gmsh -------
 
-@pytest.mark.parametrize("build, key", [
-    (lambda: models.hinge(rudiment=models.Rudiment(radius_mm=0.0)), "rudiment.radius_mm"),
-    (lambda: models.hinge(rudiment=models.Rudiment(radius_mm=-1.0)), "rudiment.radius_mm"),
-    (lambda: models.hinge(rudiment=models.Rudiment(length_mm=0.0)), "rudiment.length_mm"),
-    (lambda: models.hinge(rudiment=models.Rudiment(length_mm=0.4)), "rudiment.length_mm"),
-    (lambda: models.ball_and_socket(plate=models.Plate(thickness_mm=-0.1)), "plate.thickness_mm"),
-    (lambda: models.hinge(gap_mm=0.0), "gap_mm"),
-    (lambda: models.hinge(gap_mm=-0.2), "gap_mm"),
-    (lambda: models.hinge(angle_deg=170.0), "sagittal_deg"),
-    (lambda: models.ball_and_socket(frontal_deg=-85.0), "frontal_deg"),
-    (lambda: models.hinge(dim=2).replace(frontal_deg=10.0), "frontal_deg"),
-    (lambda: models.hinge(capsule=models.Capsule(diameter_mm=3.0, truncation_mm=1.5)), "capsule.diameter_mm"),
-    (lambda: models.hinge(capsule=models.Capsule(truncation_mm=1.0)), "capsule.truncation_mm"),
-    (lambda: models.Capsule(truncation_mm=6.0), "capsule.truncation_mm"),
-    (lambda: models.hinge(mesh=MeshSize(size_mm=0.0)), "mesh.size_mm"),
-    (lambda: MeshSize.level("medium"), "mesh.level"),
-    (lambda: models.Joint(kind="knee"), "kind"),
-    (lambda: models.Joint(dim=1), "dim"),
-])
+
+@pytest.mark.parametrize(
+    "build, key",
+    [
+        (lambda: models.hinge(rudiment=models.Rudiment(radius_mm=0.0)), "rudiment.radius_mm"),
+        (lambda: models.hinge(rudiment=models.Rudiment(radius_mm=-1.0)), "rudiment.radius_mm"),
+        (lambda: models.hinge(rudiment=models.Rudiment(length_mm=0.0)), "rudiment.length_mm"),
+        (lambda: models.hinge(rudiment=models.Rudiment(length_mm=0.4)), "rudiment.length_mm"),
+        (
+            lambda: models.ball_and_socket(plate=models.Plate(thickness_mm=-0.1)),
+            "plate.thickness_mm",
+        ),
+        (lambda: models.hinge(gap_mm=0.0), "gap_mm"),
+        (lambda: models.hinge(gap_mm=-0.2), "gap_mm"),
+        (lambda: models.hinge(angle_deg=170.0), "sagittal_deg"),
+        (lambda: models.ball_and_socket(frontal_deg=-85.0), "frontal_deg"),
+        (lambda: models.hinge(dim=2).replace(frontal_deg=10.0), "frontal_deg"),
+        # Containment needs the layout: checked where the joint is meshed, still before Gmsh.
+        (
+            lambda: models.create_mesh(
+                models.hinge(capsule=models.Capsule(diameter_mm=3.0, truncation_mm=1.5))
+            ),
+            "capsule.diameter_mm",
+        ),
+        (
+            lambda: models.create_mesh(models.hinge(capsule=models.Capsule(truncation_mm=1.0))),
+            "capsule.truncation_mm",
+        ),
+        (lambda: models.Capsule(truncation_mm=6.0), "capsule.truncation_mm"),
+        (lambda: models.hinge(mesh=MeshSize(size_mm=0.0)), "mesh.size_mm"),
+        (lambda: MeshSize.level("medium"), "mesh.level"),
+        (lambda: models.Joint(kind="knee"), "kind"),
+        (lambda: models.Joint(dim=1), "dim"),
+        # Strict types: a float is not a dimension, a bool is not a length, a string not a ratio.
+        (lambda: models.Joint(dim=2.0), "dim"),
+        (lambda: models.hinge(rudiment=models.Rudiment(radius_mm=True)), "rudiment.radius_mm"),
+        (lambda: MeshSize(far_ratio="1.5"), "mesh.far_ratio"),
+        (lambda: MeshSize(capsule_ratio=None), "mesh.capsule_ratio"),
+        (lambda: MeshSize(contact_facets=8.0), "mesh.contact_facets"),
+        (lambda: models.hinge(gap_mm=float("nan")), "gap_mm"),
+        (lambda: models.Material(E_MPa=1.1, nu=0.5), "nu"),
+    ],
+)
 def test_bad_parameters_name_key_and_range(monkeypatch, build, key):
     import gmsh
 
-    monkeypatch.setattr(gmsh, "initialize", lambda *a, **k: pytest.fail("Gmsh ran before the error"))
+    monkeypatch.setattr(
+        gmsh, "initialize", lambda *a, **k: pytest.fail("Gmsh ran before the error")
+    )
     with pytest.raises(ParameterError, match=rf"^{key.replace('.', '[.]')} = .* allowed "):
         build()

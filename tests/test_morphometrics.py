@@ -13,10 +13,16 @@ from runs.profiles import ProfileParameters
 WIDE = ProfileParameters(fit_width_fraction=1.0)
 
 
-@pytest.mark.parametrize("joint", [models.hinge(dim=2), models.hinge(dim=3, capsule=None),
-                                   models.ball_and_socket(dim=2, sagittal_deg=40.0),
-                                   models.ball_and_socket(dim=3, capsule=None)],
-                         ids=["hinge-2d", "hinge-3d", "ball-2d", "ball-3d"])
+@pytest.mark.parametrize(
+    "joint",
+    [
+        models.hinge(dim=2),
+        models.hinge(dim=3, capsule=None),
+        models.ball_and_socket(dim=2, sagittal_deg=40.0),
+        models.ball_and_socket(dim=3, capsule=None),
+    ],
+    ids=["hinge-2d", "hinge-3d", "ball-2d", "ball-3d"],
+)
 def test_initial_shapes(comm, joint):
     """Hemispherical ends: midline curvature 1/R and depth the sagitta across one
     radius within 5 %, in every plane; plate: flat; sizes exact."""
@@ -42,4 +48,6 @@ def test_initial_shapes(comm, joint):
             assert shape.width_mm == pytest.approx(2 * R, rel=1e-3)
         # The proximal rudiment is symmetric about its axis.
         if body == Body.PROXIMAL:
-            assert shape.posterior_epiphysis_mm3 == pytest.approx(shape.anterior_epiphysis_mm3, rel=0.05)
+            assert shape.posterior_epiphysis_mm3 == pytest.approx(
+                shape.anterior_epiphysis_mm3, rel=0.05
+            )

@@ -7,8 +7,14 @@ from mpi4py import MPI
 import models
 from models import Body
 from models.tags import ARTICULAR
-from runs.profiles import (ProfileParameters, measure_profile, profile_coordinates, section_curve,
-                           section_frame, surface_profile)
+from runs.profiles import (
+    ProfileParameters,
+    measure_profile,
+    profile_coordinates,
+    section_curve,
+    section_frame,
+    surface_profile,
+)
 
 R_DIP = 0.5  # the dipped profiles: a convex circle with a Gaussian pit at the midline
 DIP_UM = 5.0
@@ -29,7 +35,7 @@ def dipped(step: float, sigma: float, noise_um: float = 0.0, seed: int = 0, dip_
     """(t, h) of a convex circle of radius R_DIP, a Gaussian of depth `dip_um` and
     width `sigma` taken off along the outward direction, optional normal noise."""
     t = np.arange(-0.45, 0.45 + 1e-12, step)
-    h = np.sqrt(R_DIP**2 - t**2) - 1e-3 * dip_um * np.exp(-t**2 / (2 * sigma**2))
+    h = np.sqrt(R_DIP**2 - t**2) - 1e-3 * dip_um * np.exp(-(t**2) / (2 * sigma**2))
     if noise_um:
         h = h + 1e-3 * np.random.default_rng(seed).normal(0.0, noise_um, len(t))
     return t, h
@@ -106,19 +112,36 @@ def test_rows():
     m = measure_profile(t, np.sqrt(0.25 - t**2), 0.5, ProfileParameters(samples=5))
     rows = m.rows(step=3, body="proximal")
     assert len(rows) == 5
-    assert list(rows[0]) == ["step", "body", "arc_mm", "t_mm", "h_mm", "curvature_per_mm",
-                             "residual_um"]
+    assert list(rows[0]) == [
+        "step",
+        "body",
+        "arc_mm",
+        "t_mm",
+        "h_mm",
+        "curvature_per_mm",
+        "residual_um",
+    ]
     assert rows[2]["step"] == 3
     assert rows[2]["arc_mm"] == pytest.approx(0.0, abs=1e-12)
     assert rows[2]["t_mm"] == pytest.approx(0.0, abs=1e-12)
     assert rows[2]["curvature_per_mm"] == pytest.approx(2.0, rel=1e-6)
 
 
-@pytest.mark.parametrize("key, value", [
-    ("fit_width_fraction", 0.0), ("fit_width_fraction", 2.5), ("fit_width_fraction", True),
-    ("fit_width_fraction", "0.3"), ("fit_width_fraction", float("nan")),
-    ("chord_width_fraction", -1.0), ("chord_width_fraction", 2.01), ("samples", 4),
-    ("samples", 81.0), ("samples", True)])
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("fit_width_fraction", 0.0),
+        ("fit_width_fraction", 2.5),
+        ("fit_width_fraction", True),
+        ("fit_width_fraction", "0.3"),
+        ("fit_width_fraction", float("nan")),
+        ("chord_width_fraction", -1.0),
+        ("chord_width_fraction", 2.01),
+        ("samples", 4),
+        ("samples", 81.0),
+        ("samples", True),
+    ],
+)
 def test_bad_parameters(key, value):
     with pytest.raises(ValueError, match=key):
         ProfileParameters(**{key: value})
@@ -131,18 +154,26 @@ def test_a_window_with_too_few_nodes_widens_and_says_so():
     h = np.sqrt(0.25 - t**2)
     m = measure_profile(t, h, 0.5, ProfileParameters(fit_width_fraction=0.2))
     assert m.fit_width_mm == pytest.approx(0.1)
-    assert m.midline_fit_width_mm == pytest.approx(0.2, rel=0.02)  # 2 nodes each side, along the arc
+    assert m.midline_fit_width_mm == pytest.approx(
+        0.2, rel=0.02
+    )  # 2 nodes each side, along the arc
     assert m.midline_curvature_per_mm == pytest.approx(2.0, rel=1e-9)
     with pytest.raises(ValueError, match="refine the mesh"):
-        measure_profile(t[7:10], h[7:10], 0.5, ProfileParameters(fit_width_fraction=0.02, chord_width_fraction=0.1))
+        measure_profile(
+            t[7:10],
+            h[7:10],
+            0.5,
+            ProfileParameters(fit_width_fraction=0.02, chord_width_fraction=0.1),
+        )
 
 
 def test_unmeasurable_profiles():
     t = np.linspace(-0.4, 0.4, 17)  # 0.05 mm apart
     h = np.sqrt(0.25 - t**2)
     with pytest.raises(ValueError, match="chord_width_fraction"):
-        measure_profile(t, h, 0.5,
-                        ProfileParameters(fit_width_fraction=0.5, chord_width_fraction=1.8))
+        measure_profile(
+            t, h, 0.5, ProfileParameters(fit_width_fraction=0.5, chord_width_fraction=1.8)
+        )
     with pytest.raises(ValueError, match="fit_width_fraction"):  # no room for the window
         measure_profile(t, h, 0.5, ProfileParameters(fit_width_fraction=2.0))
     with pytest.raises(ValueError, match="midline"):
@@ -166,10 +197,14 @@ def test_section_frame():
 MESH_PARAMS = ProfileParameters(fit_width_fraction=1.0)
 
 
-@pytest.mark.parametrize("joint", [
-    models.hinge(dim=2, capsule=None),
-    models.hinge(dim=3, capsule=None, mesh=models.MeshSize(size_mm=0.1)),
-], ids=["hinge-2d", "hinge-3d"])
+@pytest.mark.parametrize(
+    "joint",
+    [
+        models.hinge(dim=2, capsule=None),
+        models.hinge(dim=3, capsule=None, mesh=models.MeshSize(size_mm=0.1)),
+    ],
+    ids=["hinge-2d", "hinge-3d"],
+)
 def test_mesh_profiles(comm, joint):
     """Hemispherical ends: midline curvature 1/R and depth the sagitta within 5 %,
     in every plane; the same numbers (1e-12) as on one rank."""
@@ -204,20 +239,30 @@ def test_grown_mesh_from_a_run(comm, shared_tmp_path):
     from runs.morphometrics import far_end_centre
     from runs.simulate import run
 
-    config = run_config.parse({
-        "name": "grown", "geometry": {"kind": "hinge", "dim": 2, "capsule": False, "mesh": "default"},
-        "poses": {"45": {"sagittal_deg": 45.0}, "90": {"sagittal_deg": 90.0}},
-        "phases": [{"kind": "static", "steps": 1, "poses": ["45"]},
-                   {"kind": "dynamic", "steps": 1, "poses": ["45", "90"]}],
-        "growth": {"biological_share": 0.8}})
+    config = run_config.parse(
+        {
+            "name": "grown",
+            "geometry": {"kind": "hinge", "dim": 2, "capsule": False, "mesh": "default"},
+            "poses": {"45": {"sagittal_deg": 45.0}, "90": {"sagittal_deg": 90.0}},
+            "phases": [
+                {"kind": "static", "steps": 1, "poses": ["45"]},
+                {"kind": "dynamic", "steps": 1, "poses": ["45", "90"]},
+            ],
+            "growth": {"biological_share": 0.8},
+        }
+    )
     rows = run(config, shared_tmp_path / "grown", comm=comm)
-    jm = checkpoint.load(config.joint, shared_tmp_path / "grown" / "checkpoint" / "step-0002.msh", comm)
+    jm = checkpoint.load(
+        config.joint, shared_tmp_path / "grown" / "checkpoint" / "step-0002.msh", comm
+    )
     R = config.joint.rudiment.radius_mm
     for body, frame in models.layout(config.joint).items():
         name = body.name.lower()
         outward, lateral, _ = section_frame(frame.axis)
         curve = section_curve(jm.mesh, jm.facet_tags, ARTICULAR[body], lateral=lateral)
-        t, h = profile_coordinates(curve, far_end_centre(jm.mesh, jm.facet_tags, body), outward, lateral)
+        t, h = profile_coordinates(
+            curve, far_end_centre(jm.mesh, jm.facet_tags, body), outward, lateral
+        )
         ends = [np.interp(side * R / 2, t, h) for side in (-1, 1)]
         direct_um = 1e3 * (np.interp(0.0, t, h) - 0.5 * sum(ends))
         measured = float(rows[-1][f"{name}_depth_um"])

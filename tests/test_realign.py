@@ -4,15 +4,22 @@ import numpy as np
 import pytest
 
 import models
-from growth.realign import approach_distance, body_nodes, realign, rigid_fit, surface_nodes
+from growth.realign import approach_distance, realign, rigid_fit
 from models import Body, Surface
+from models.rigid import body_nodes, surface_nodes
 
 
 def rotation(angle, dim):
     c, s = np.cos(angle), np.sin(angle)
     if dim == 2:
         return np.array([[c, -s], [s, c]])
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]) @ np.array([[1, 0, 0], [0, np.cos(0.5 * angle), -np.sin(0.5 * angle)], [0, np.sin(0.5 * angle), np.cos(0.5 * angle)]])
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]) @ np.array(
+        [
+            [1, 0, 0],
+            [0, np.cos(0.5 * angle), -np.sin(0.5 * angle)],
+            [0, np.sin(0.5 * angle), np.cos(0.5 * angle)],
+        ]
+    )
 
 
 def test_rigid_fit_recovers_a_motion():
@@ -33,9 +40,14 @@ def end_centre(jm, surface):
     return x.mean(axis=0)
 
 
-@pytest.mark.parametrize("joint", [models.hinge(dim=2, capsule=None),
-                                   models.hinge(dim=3, capsule=None, mesh=models.MeshSize.level("coarse"))],
-                         ids=["hinge-2d", "hinge-3d"])
+@pytest.mark.parametrize(
+    "joint",
+    [
+        models.hinge(dim=2, capsule=None),
+        models.hinge(dim=3, capsule=None, mesh=models.MeshSize.level("coarse")),
+    ],
+    ids=["hinge-2d", "hinge-3d"],
+)
 def test_realign_after_growth_like_motion(comm, joint):
     jm = models.create_mesh(joint, comm)
     mesh, gdim = jm.mesh, jm.mesh.geometry.dim
@@ -46,7 +58,10 @@ def test_realign_after_growth_like_motion(comm, joint):
 
     # What a free growth step does to a body: expand it, turn it, shift it.
     x = mesh.geometry.x
-    for body, (growth, angle, shift) in {Body.PROXIMAL: (0.04, 0.05, 0.03), Body.DISTAL: (0.06, -0.08, -0.05)}.items():
+    for body, (growth, angle, shift) in {
+        Body.PROXIMAL: (0.04, 0.05, 0.03),
+        Body.DISTAL: (0.06, -0.08, -0.05),
+    }.items():
         nodes = body_nodes(mesh, jm.cell_tags, body)
         x[nodes, :gdim] = (1 + growth) * x[nodes, :gdim] @ rotation(angle, gdim).T + shift
     grown = x.copy()

@@ -1,19 +1,21 @@
 """The growth simulation end to end on fast 2D cases: outcomes, resume, errors."""
 
 import dataclasses
-import functools
-import pathlib
 
+import dolfinx
+import numpy as np
 import pytest
+import ufl
+from mpi4py import MPI
 
+import models
+from growth.density import CUBIC, DensityParameters
+from models.tags import RUDIMENTS
+from runs import checkpoint, simulate
 from runs import config as run_config
-from runs import simulate
 from runs.config import ConfigError
+from runs.metrics import TIMING
 from runs.simulate import RunError, run
-from solvers.contact import ContactSolver
-from solvers.linear import LinearSolverParameters
-
-TIMING = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
 
 def configuration(kind="hinge", phases=None, poses=None, **geometry):
@@ -30,15 +32,58 @@ def numbers(rows):
     return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
 
 
+def _mean_density(R, L, power=1, k=DensityParameters().k_per_step):
+    """The mean of Cd^power over a 2D rudiment (a half disc of radius R on a
+    2R-wide shaft, L from tip to far end), xi = 1 at the tip."""
+    from scipy.integrate import quad
+
+    def width(s):
+        return 2 * np.sqrt(max(R**2 - (R - s) ** 2, 0.0)) if s < R else 2 * R
+
+    def cd(s):
+        return k * np.polynomial.polynomial.polyval(1 - s / L, CUBIC)
+
+    area = quad(width, 0, L, points=[R])[0]
+    return quad(lambda s: cd(s) ** power * width(s), 0, L, points=[R])[0] / area
+
+
+def _sagitta_um(curvature_per_mm, chord_mm):
+    R = 1 / curvature_per_mm
+    return 1e3 * (R - np.sqrt(R**2 - chord_mm**2 / 4))
+
+
 def test_biological_growth_keeps_surfaces_convex_and_grows(comm, shared_tmp_path):
-    rows = run(configuration(), shared_tmp_path / "bio", comm=comm)
+    """Biological growth alone: each step grows the section's area by the mean
+    growth strain twice over (plane section, isotropic growth that thickens it:
+    (1 + e)^2 for a uniform e), and the hemispherical ends stay spheres whose
+    radius grows by the strain of the cap."""
+    config = configuration()
+    rows = run(config, shared_tmp_path / "bio", comm=comm)
     assert [int(r["step"]) for r in rows] == [0, 1, 2, 3]
+    R, L = config.joint.rudiment.radius_mm, config.joint.rudiment.length_mm
+    per_step = 1 + 2 * _mean_density(R, L) + _mean_density(R, L, power=2)
+    k = DensityParameters().k_per_step
+    cap = {
+        xi: k * np.polynomial.polynomial.polyval(xi, CUBIC) for xi in (1.0, 1 - R / L)
+    }  # tip, cap's base
     for body in ("proximal", "distal"):
-        volumes = [float(r[f"{body}_volume_mm3"]) for r in rows]
-        assert all(b > a for a, b in zip(volumes, volumes[1:]))
-        # Cd <= 1.01 k per step with k = 11e-3: at most 1.1 % linear strain a step.
-        assert volumes[-1] / volumes[0] < (1 + 3 * 0.0112) ** 2
-        assert all(float(r[f"{body}_curvature_per_mm"]) > 0 for r in rows)
+        volumes = np.array([float(r[f"{body}_volume_mm3"]) for r in rows])
+        # Cd ~ 0.011 a step: 1.1 % area a step; the bound is 1 % of that growth.
+        assert volumes[1:] / volumes[0] - 1 == pytest.approx(
+            per_step ** np.arange(1, 4) - 1, rel=1e-2
+        )
+        curvature = np.array([float(r[f"{body}_curvature_per_mm"]) for r in rows])
+        depth = np.array([float(r[f"{body}_depth_um"]) for r in rows])
+        # A hemisphere of R = 0.5 mm: 2 /mm, and 67 um below a chord of one radius.
+        assert curvature[0] == pytest.approx(1 / R, rel=1e-3)
+        assert depth[0] == pytest.approx(_sagitta_um(1 / R, R), rel=1e-3)
+        # Convex, and still a circle: the depth is that of the measured curvature (3e-5 apart).
+        assert depth == pytest.approx(_sagitta_um(curvature, R), rel=1e-3)
+        # The cap's radius grows by its growth strain, between that of the tip and of
+        # the cap's base.
+        ratio = curvature[1:] / curvature[:-1]
+        assert np.all(ratio > 1 / (1 + cap[1.0])) and np.all(ratio < 1 / (1 + cap[1 - R / L]))
+        # No load: no mechanical growth at all.
         assert all(float(r[f"{body}_biological_share"]) == 1.0 for r in rows[1:])
 
 
@@ -75,25 +120,52 @@ def test_capsule_in_the_mechanics_is_refused(comm, shared_tmp_path):
         run(configuration(capsule=True), shared_tmp_path / "capsule", comm=comm)
 
 
-HINGE_POSES = {"45": {"sagittal_deg": 45.0}, "90": {"sagittal_deg": 90.0}, "120": {"sagittal_deg": 120.0}}
-HINGE_PHASES = [{"kind": "static", "steps": 1, "poses": ["45"]},
-                {"kind": "dynamic", "steps": 1, "poses": ["45", "90", "120"]}]
+HINGE_POSES = {
+    "45": {"sagittal_deg": 45.0},
+    "90": {"sagittal_deg": 90.0},
+    "120": {"sagittal_deg": 120.0},
+}
+HINGE_PHASES = [
+    {"kind": "static", "steps": 1, "poses": ["45"]},
+    {"kind": "dynamic", "steps": 1, "poses": ["45", "90", "120"]},
+]
 
 
 def hinge_configuration(**growth):
-    data = {"name": "test-hinge", "geometry": {"kind": "hinge", "dim": 2, "capsule": False, "mesh": "coarse"},
-            "poses": HINGE_POSES, "phases": HINGE_PHASES, "growth": growth}
+    data = {
+        "name": "test-hinge",
+        "geometry": {"kind": "hinge", "dim": 2, "capsule": False, "mesh": "coarse"},
+        "poses": HINGE_POSES,
+        "phases": HINGE_PHASES,
+        "growth": growth,
+    }
     return run_config.parse(data)
 
 
 def test_biological_share_sets_the_weight(comm, shared_tmp_path):
-    rows = run(hinge_configuration(biological_share=0.8), shared_tmp_path / "share", comm=comm)
+    """The weight set on the first loaded step gives both rudiments together the
+    biological share 0.8: with B_b = int_b |eps_b| and each rudiment's share
+    s_b = B_b / (B_b + w M_b), the combined share sum B / sum (B_b / s_b)."""
+    config = hinge_configuration(biological_share=0.8)
+    out = shared_tmp_path / "share"
+    rows = run(config, out, comm=comm)
     static = rows[1]
     assert float(static["weight_per_MPa"]) > 1.0
-    shares = [float(static[f"{b}_biological_share"]) for b in ("proximal", "distal")]
-    # Set for both rudiments together: each near the target, bracketing it.
-    assert min(shares) <= 0.8 + 1e-9 and max(shares) >= 0.8 - 1e-9
-    assert all(0.6 < s < 0.95 for s in shares)
+    shares = {b: float(static[f"{b.name.lower()}_biological_share"]) for b in RUDIMENTS}
+    # eps_b = Cd on the mesh the first step grew from (its checkpoint).
+    jm = checkpoint.load(config.joint, out / "checkpoint" / "step-0000.msh", comm)
+    cd = simulate.density_field(jm, models.layout(config.joint), DensityParameters())
+    dx = ufl.Measure("dx", domain=jm.mesh, subdomain_data=jm.cell_tags)
+    B = {
+        b: comm.allreduce(
+            dolfinx.fem.assemble_scalar(dolfinx.fem.form(abs(cd) * dx(int(b)))), op=MPI.SUM
+        )
+        for b in RUDIMENTS
+    }
+    combined = sum(B.values()) / sum(B[b] / shares[b] for b in RUDIMENTS)
+    # To the 10 digits of metrics.csv; the rudiments' own shares differ from it.
+    assert combined == pytest.approx(0.8, abs=1e-8)
+    assert min(shares.values()) < 0.8 - 1e-3 and max(shares.values()) > 0.8 + 1e-3
     assert rows[2]["weight_per_MPa"] == static["weight_per_MPa"]
     for pose in ("45", "90", "120"):
         assert float(rows[2][f"pose_{pose}_force_mN"]) > 0
@@ -127,14 +199,20 @@ def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
     if comm.size > 1:
         pytest.skip("kills a serial child run")
     toml = tmp_path / "killed.toml"
-    toml.write_text('name = "killed"\n[geometry]\nkind = "hinge"\ndim = 2\ncapsule = false\nmesh = "coarse"\n'
-                    '[poses]\n45 = { sagittal_deg = 45.0 }\n[[phases]]\nkind = "static"\nsteps = 4\nposes = ["45"]\n'
-                    '[growth]\nbiological_share = 0.8\n')
+    toml.write_text(
+        'name = "killed"\n[geometry]\nkind = "hinge"\ndim = 2\ncapsule = false\nmesh = "coarse"\n'
+        "[poses]\n45 = { sagittal_deg = 45.0 }\n"
+        '[[phases]]\nkind = "static"\nsteps = 4\nposes = ["45"]\n'
+        "[growth]\nbiological_share = 0.8\n"
+    )
     config = run_config.load(toml)
     whole = run(config, tmp_path / "whole" / "killed", comm=comm)
 
-    child = subprocess.Popen([sys.executable, "-m", "runs.simulate", str(toml), "--out", str(tmp_path / "runs")],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "runs.simulate", str(toml), "--out", str(tmp_path / "runs")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     state = tmp_path / "runs" / "killed" / "state.json"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and child.poll() is None:
@@ -148,48 +226,90 @@ def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
     assert numbers(resumed) == numbers(whole)
 
 
-def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path, monkeypatch):
-    """A pose whose contact solve finds no contact (here forced: the first touch is
-    placed 20 um too early, so the 10 um indentation leaves the bodies apart) stops
-    the run with the reason instead of growing a shape from a stress-free state."""
-    monkeypatch.setattr(ContactSolver, "touch_offset", lambda self, direction: -0.020)
-    with pytest.raises(RunError, match=r"too-coarse step 1 pose axial: no contact found .* refine the mesh"):
-        run(_one_static_step("too-coarse"), shared_tmp_path / "coarse", comm=comm)
+def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path):
+    """A pose whose contact solve finds no contact (here: a search radius too small
+    for any contact point to pair, so the 10 um indentation passes unseen) stops the
+    run with the reason instead of growing a shape from a stress-free state."""
+    config = _one_static_step("too-coarse", solver={"contact": {"search_radius_mm": 1e-4}})
+    with pytest.raises(
+        RunError, match=r"too-coarse step 1 pose axial: no contact found .* refine the mesh"
+    ):
+        run(config, shared_tmp_path / "coarse", comm=comm)
 
 
-def _one_static_step(name):
+def _one_static_step(name, solver=None):
     """A coarse 2D paralysis run of one static step in one pose: fails fast where it fails."""
-    return run_config.parse({
-        "name": name, "geometry": {"kind": "paralysis", "dim": 2, "capsule": False, "mesh": "coarse"},
-        "poses": {"axial": {"sagittal_deg": 0.0}}, "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}]})
+    data = {
+        "name": name,
+        "geometry": {"kind": "paralysis", "dim": 2, "capsule": False, "mesh": "coarse"},
+        "poses": {"axial": {"sagittal_deg": 0.0}},
+        "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}],
+    }
+    if solver is not None:
+        data["solver"] = solver
+    return run_config.parse(data)
 
 
 @pytest.mark.parametrize("solve", ["contact", "growth"])
-def test_a_failed_linear_solve_stops_the_run_naming_where_and_the_residual(comm, shared_tmp_path, monkeypatch,
-                                                                          solve):
-    """A Krylov solve that hits its cap (forced: 2 iterations) stops the run with a RunError
-    naming the step, the solve (pose and active-set iteration, or growth) and the residual."""
+def test_a_failed_linear_solve_stops_the_run_naming_where_and_the_residual(
+    comm, shared_tmp_path, solve
+):
+    """A Krylov solve that hits its cap (set in the run's [solver] table: 2 iterations) stops
+    the run with a RunError naming the step, the solve (pose and active-set iteration, or
+    growth) and the residual."""
     if solve == "contact":
-        capped = functools.partial(ContactSolver, linear_parameters=LinearSolverParameters(max_iterations=2))
-        monkeypatch.setattr(simulate, "ContactSolver", capped)
+        solver = {"linear": {"max_iterations": 2}}
         where = r"capped step 1 pose axial.*active-set iteration 1: "
     else:
-        monkeypatch.setattr(simulate, "EigenstrainParameters",
-                            functools.partial(simulate.EigenstrainParameters, max_iterations=2))
+        solver = {"growth": {"max_iterations": 2}}
         where = r"capped step 1: growth solve: "
-    with pytest.raises(RunError, match=where + r".*DIVERGED_MAX_IT after 2 iterations.*residual \d"):
-        run(_one_static_step("capped"), shared_tmp_path / f"capped-{solve}", comm=comm)
+    with pytest.raises(
+        RunError, match=where + r".*DIVERGED_MAX_IT after 2 iterations.*residual \d"
+    ):
+        run(_one_static_step("capped", solver), shared_tmp_path / f"capped-{solve}", comm=comm)
+
+
+def test_config_toml_records_the_solver_settings(tmp_path):
+    """The run's file as written (its [solver] tables with it), and what was overridden
+    of it afterwards as comments."""
+    path = tmp_path / "recorded.toml"
+    path.write_text(
+        '[geometry]\nkind = "paralysis"\ndim = 2\ncapsule = false\nmesh = "coarse"\n'
+        "[poses]\naxial = { sagittal_deg = 0.0 }\n"
+        '[[phases]]\nkind = "static"\nsteps = 1\nposes = ["axial"]\n'
+        "[solver.linear]\nmax_iterations = 300\n"
+    )
+    config = run_config.load(path)
+    assert config.solver.linear.max_iterations == 300
+    assert simulate._config_text(config) == path.read_text()
+    quality = dataclasses.replace(config.solver.quality, remesh_below=0.3)
+    changed = dataclasses.replace(
+        config, solver=dataclasses.replace(config.solver, quality=quality)
+    )
+    text = simulate._config_text(changed)
+    assert text.startswith(path.read_text())
+    assert "# run with the solver overridden: Solvers(" in text and "remesh_below=0.3" in text
 
 
 def test_substeps_of_biological_growth_add_up_to_the_step(comm, shared_tmp_path):
     """Biological growth is stress-free up to the nonuniformity of Cd: two half
     sub-steps grow the rudiments as one whole step, to the second order of the
     strain (1.1 % a step: volumes within 1e-3)."""
-    whole = run(configuration(phases=[{"kind": "biological", "steps": 2}]), shared_tmp_path / "n1", comm=comm)
+    whole = run(
+        configuration(phases=[{"kind": "biological", "steps": 2}]),
+        shared_tmp_path / "n1",
+        comm=comm,
+    )
     halves = configuration(phases=[{"kind": "biological", "steps": 2}])
     halves = dataclasses.replace(halves, growth=dataclasses.replace(halves.growth, substeps=2))
     split = run(halves, shared_tmp_path / "n2", comm=comm)
-    assert [(int(r["step"]), int(r["substep"])) for r in split] == [(0, 0), (1, 1), (1, 2), (2, 1), (2, 2)]
+    assert [(int(r["step"]), int(r["substep"])) for r in split] == [
+        (0, 0),
+        (1, 1),
+        (1, 2),
+        (2, 1),
+        (2, 2),
+    ]
     assert [float(r["time_steps"]) for r in split] == [0.0, 0.5, 1.0, 1.5, 2.0]
     for body in ("proximal", "distal"):
         v1, v2 = float(whole[-1][f"{body}_volume_mm3"]), float(split[-1][f"{body}_volume_mm3"])
@@ -198,7 +318,8 @@ def test_substeps_of_biological_growth_add_up_to_the_step(comm, shared_tmp_path)
         assert abs(v2 - v1) / v0 < 1e-3
         # Each half grows by about half the strain of a whole step.
         assert float(split[1]["max_strain_increment"]) == pytest.approx(
-            float(whole[1]["max_strain_increment"]) / 2, rel=1e-2)
+            float(whole[1]["max_strain_increment"]) / 2, rel=1e-2
+        )
 
 
 def test_resume_inside_a_step_equals_an_uninterrupted_run(comm, shared_tmp_path):
@@ -212,7 +333,10 @@ def test_resume_inside_a_step_equals_an_uninterrupted_run(comm, shared_tmp_path)
     comm.barrier()
     if comm.rank == 0:
         state = json.loads((out / "state.json").read_text())
-        assert state["mesh"] == "checkpoint/step-0002.msh" and (out / "checkpoint" / "step-0002.1.msh").is_file()
+        assert (
+            state["mesh"] == "checkpoint/step-0002.msh"
+            and (out / "checkpoint" / "step-0002.1.msh").is_file()
+        )
         state.update(completed_steps=1, completed_substeps=1, mesh="checkpoint/step-0002.1.msh")
         (out / "state.json").write_text(json.dumps(state))
     comm.barrier()
@@ -223,9 +347,14 @@ def test_a_too_large_growth_increment_stops_the_run_naming_the_substeps(comm, sh
     """The bound below the static step's largest increment: the run stops before it
     grows, naming the step, the increment and the substeps that would keep it under."""
     config = _one_static_step("bounded")
-    config = dataclasses.replace(config, growth=dataclasses.replace(config.growth, max_strain_increment=0.004))
-    with pytest.raises(RunError, match=r"bounded step 1: the largest nodal growth-strain increment is "
-                                       r"0\.0\d+, above growth\.max_strain_increment = 0\.004; "
-                                       r"growth\.substeps = [3-9] \(now 1\)"):
+    config = dataclasses.replace(
+        config, growth=dataclasses.replace(config.growth, max_strain_increment=0.004)
+    )
+    with pytest.raises(
+        RunError,
+        match=r"bounded step 1: the largest nodal growth-strain increment is "
+        r"0\.0\d+, above growth\.max_strain_increment = 0\.004; "
+        r"growth\.substeps = [3-9] \(now 1\)",
+    ):
         run(config, shared_tmp_path / "bounded", comm=comm)
     assert not (shared_tmp_path / "bounded" / "checkpoint" / "step-0001.msh").exists()

@@ -1,0 +1,79 @@
+"""The CSV files of a run: metrics.csv (one row a step) and the articular profiles.
+
+Floats are written to 10 significant digits; every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import pathlib
+
+from models.tags import RUDIMENTS
+from runs.atomic import write_text_atomically
+from runs.config import RunConfig
+
+TIMING = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
+
+
+def columns(config: RunConfig) -> list[str]:
+    """The columns of metrics.csv for `config`: per pose, per rudiment (and its
+    frontal profile in 3D), then the growth, quality and timing columns."""
+    cols = ["step", "substep", "time_steps", "phase"]
+    for p in config.poses:
+        cols += [
+            f"pose_{p}_force_mN",
+            f"pose_{p}_peak_compression_MPa",
+            f"pose_{p}_peak_contact_MPa",
+            f"pose_{p}_peak_support_MPa",
+            f"pose_{p}_contact_area_mm2",
+            f"pose_{p}_active_set_iterations",
+            f"pose_{p}_krylov_iterations",
+        ]
+    for b in RUDIMENTS:
+        n = b.name.lower()
+        cols += [
+            f"{n}_volume_mm3",
+            f"{n}_length_mm",
+            f"{n}_width_mm",
+            f"{n}_posterior_mm3",
+            f"{n}_anterior_mm3",
+            f"{n}_biological_share",
+        ]
+        for prefix in [n] + ([f"{n}_frontal"] if config.joint.dim == 3 else []):
+            cols += [
+                f"{prefix}_curvature_per_mm",
+                f"{prefix}_depth_um",
+                f"{prefix}_fit_residual_um",
+                f"{prefix}_fit_width_mm",
+            ]
+    return cols + ["weight_per_MPa", "max_strain_increment", "min_quality", "remeshed", *TIMING]
+
+
+def _csv(fieldnames: list[str], rows: list[dict]) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=fieldnames, restval="", lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in row.items()})
+    return buffer.getvalue()
+
+
+def write_metrics(path: pathlib.Path, cols: list[str], rows: list[dict]) -> None:
+    """Write metrics.csv: `rows` under the columns `cols` (missing values empty)."""
+    write_text_atomically(path, _csv(cols, rows))
+
+
+def read_metrics(path: pathlib.Path) -> list[dict]:
+    """The rows of metrics.csv as strings by column; none if there is no file."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def write_profiles(path: pathlib.Path, rows: list[dict]) -> None:
+    """One CSV of the articular profiles of one (sub-)step, for plotting; the
+    columns are those of the first row."""
+    write_text_atomically(path, _csv(list(rows[0]), rows))

@@ -1,7 +1,8 @@
 """Contact solver benchmark: sphere on plane (Hertz, nu = 0.49), 0.5 % indentation, in 3D or 2D.
 
     env/run python3 benchmarks/contact.py [--dim 2]  # writes benchmarks/results/contact_3d_np1.json
-    env/run mpirun -n 2 python3 benchmarks/contact.py [--dim 2]  # contact_3d_np2.json, and summary.md
+    env/run mpirun -n 2 python3 benchmarks/contact.py [--dim 2]
+    # writes contact_3d_np2.json, and summary.md
 
 The 2D case (a cylinder on a block, plane strain) is there for the time to
 accuracy: there a uniform mesh fine enough to come within 1 % of the finest
@@ -55,32 +56,56 @@ def down(dim):
 def run(comm, dim, mesh_kwargs, linear, parameters=ContactParameters()):
     t0 = time.perf_counter()
     mesh, cells, facets = hertz_geometries.sphere_on_plane(comm, dim=dim, **mesh_kwargs)
-    loading.bring_into_contact(mesh, cells, facets, Body.DISTAL, Surface.DISTAL_ARTICULAR,
-                               Surface.PROXIMAL_ARTICULAR, down(dim))
+    loading.bring_into_contact(
+        mesh,
+        cells,
+        facets,
+        Body.DISTAL,
+        Surface.DISTAL_ARTICULAR,
+        Surface.PROXIMAL_ARTICULAR,
+        down(dim),
+    )
     t_mesh = time.perf_counter() - t0
     comm.Barrier()
     t0 = time.perf_counter()
-    solver = ContactSolver(mesh, cells, facets, {Body.PROXIMAL: CARTILAGE, Body.DISTAL: CARTILAGE},
-                           [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
-                           Surface.PROXIMAL_FIXED, Surface.DISTAL_LOADED, parameters=parameters,
-                           linear_parameters=linear)
+    solver = ContactSolver(
+        mesh,
+        cells,
+        facets,
+        {Body.PROXIMAL: CARTILAGE, Body.DISTAL: CARTILAGE},
+        [(Surface.DISTAL_ARTICULAR, Surface.PROXIMAL_ARTICULAR)],
+        Surface.PROXIMAL_FIXED,
+        Surface.DISTAL_LOADED,
+        parameters=parameters,
+        linear_parameters=linear,
+    )
     t_setup = time.perf_counter() - t0
     result = solver.solve(INDENTATION_MM * down(dim), label=str(mesh_kwargs))
     t_total = time.perf_counter() - t0
     peak = _peak_near_contact(result.sigma_h, radius_mm=0.3)
     contact = {
-        "dofs": result.dofs, "mesh_s": t_mesh, "setup_s": t_setup,
+        "dofs": result.dofs,
+        "mesh_s": t_mesh,
+        "setup_s": t_setup,
         "assembly_s": result.timings["elastic_assembly_s"] + result.timings["assembly_s"],
-        "solve_s": result.timings["solve_s"], "total_s": t_total,
-        "krylov_iterations": result.krylov_iterations, "active_set_iterations": result.active_set_iterations,
-        "force_N": float(result.contact_force[dim - 1]), "peak_abs_sigma_h_MPa": peak,
+        "solve_s": result.timings["solve_s"],
+        "total_s": t_total,
+        "krylov_iterations": result.krylov_iterations,
+        "active_set_iterations": result.active_set_iterations,
+        "force_N": float(result.contact_force[dim - 1]),
+        "peak_abs_sigma_h_MPa": peak,
     }
     comm.Barrier()
     t0 = time.perf_counter()
-    its, t_assemble, t_solve = solver.solve_fixed_set(INDENTATION_MM * down(dim), result.active, result.multiplier)
-    elastic = {"assembly_s": result.timings["elastic_assembly_s"] + t_assemble, "solve_s": t_solve,
-               "total_s": result.timings["elastic_assembly_s"] + time.perf_counter() - t0,
-               "krylov_iterations": its}
+    its, t_assemble, t_solve = solver.solve_fixed_set(
+        INDENTATION_MM * down(dim), result.active, result.multiplier
+    )
+    elastic = {
+        "assembly_s": result.timings["elastic_assembly_s"] + t_assemble,
+        "solve_s": t_solve,
+        "total_s": result.timings["elastic_assembly_s"] + time.perf_counter() - t0,
+        "krylov_iterations": its,
+    }
     return contact, elastic
 
 
@@ -90,11 +115,15 @@ def _peak_near_contact(sigma_h, radius_mm):
     W = sigma_h.function_space
     n = W.dofmap.index_map.size_local
     near = np.linalg.norm(W.tabulate_dof_coordinates()[:n], axis=1) < radius_mm
-    return W.mesh.comm.allreduce(float(np.abs(sigma_h.x.array[:n][near]).max(initial=0.0)), op=MPI.MAX)
+    return W.mesh.comm.allreduce(
+        float(np.abs(sigma_h.x.array[:n][near]).max(initial=0.0)), op=MPI.MAX
+    )
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--dim", type=int, choices=(2, 3), default=3)
     dim = parser.parse_args(argv).dim
     comm = MPI.COMM_WORLD
@@ -119,8 +148,14 @@ def main(argv=None):
             break  # finer uniform meshes only cost more
     if comm.rank == 0:
         RESULTS.mkdir(exist_ok=True)
-        out = {"ranks": comm.size, "dim": dim, "problem": __doc__.splitlines()[0], "levels": levels,
-               "naive_uniform": baseline, "time_to_accuracy": time_to_accuracy(levels, baseline)}
+        out = {
+            "ranks": comm.size,
+            "dim": dim,
+            "problem": __doc__.splitlines()[0],
+            "levels": levels,
+            "naive_uniform": baseline,
+            "time_to_accuracy": time_to_accuracy(levels, baseline),
+        }
         (RESULTS / f"contact_{dim}d_np{comm.size}.json").write_text(json.dumps(out, indent=1))
         summary = RESULTS / "summary.md"
         files = sorted(RESULTS.glob("contact_*d_np*.json"))
@@ -129,8 +164,10 @@ def main(argv=None):
 
 
 def _errors(contact, reference):
-    return (contact["force_N"] / reference["force_N"] - 1,
-            contact["peak_abs_sigma_h_MPa"] / reference["peak_abs_sigma_h_MPa"] - 1)
+    return (
+        contact["force_N"] / reference["force_N"] - 1,
+        contact["peak_abs_sigma_h_MPa"] / reference["peak_abs_sigma_h_MPa"] - 1,
+    )
 
 
 def _accurate(contact, reference):
@@ -148,37 +185,57 @@ def time_to_accuracy(levels, baseline):
 
     project, naive = first(levels), first(baseline)
     largest = max(baseline, key=lambda lv: lv["contact"]["dofs"])["contact"]
-    return {"accuracy": ACCURACY, "project": project, "naive": naive,
-            "speedup": naive["total_s"] / project["total_s"] if naive else None,
-            # Without a naive level that got there, its time is at least that of the largest tried.
-            "speedup_at_least": (naive or largest)["total_s"] / project["total_s"],
-            "naive_largest_dofs": largest["dofs"]}
+    return {
+        "accuracy": ACCURACY,
+        "project": project,
+        "naive": naive,
+        "speedup": naive["total_s"] / project["total_s"] if naive else None,
+        # Without a naive level that got there, its time is at least that of the largest tried.
+        "speedup_at_least": (naive or largest)["total_s"] / project["total_s"],
+        "naive_largest_dofs": largest["dofs"],
+    }
 
 
 def summarize(runs):
-    lines = ["| dim | ranks | mesh | h_contact (mm) | dofs | contact assembly (s) | contact solve (s) | total (s) "
-             "| Krylov it. per solve | active-set it. | elastic solve (s) | elastic Krylov it. | force error vs finest "
-             "| peak sigma_h error |",
-             "|" + "---|" * 14]
+    lines = [
+        "| dim | ranks | mesh | h_contact (mm) | dofs | contact assembly (s) | contact solve (s) "
+        "| total (s) | Krylov it. per solve | active-set it. | elastic solve (s) "
+        "| elastic Krylov it. | force error vs finest | peak sigma_h error |",
+        "|" + "---|" * 14,
+    ]
     for r in runs:
         ref = r["levels"][-1]["contact"]
-        rows = [("graded", lv) for lv in r["levels"]] + [("uniform, naive GAMG", lv) for lv in r["naive_uniform"]]
+        rows = [("graded", lv) for lv in r["levels"]] + [
+            ("uniform, naive GAMG", lv) for lv in r["naive_uniform"]
+        ]
         for kind, lv in rows:
             c, e = lv["contact"], lv.get("elastic")
             force, peak = _errors(c, ref)
             lines.append(
-                f"| {r['dim']} | {r['ranks']} | {kind} | {lv['mesh']['h_contact_mm']} | {c['dofs']} | "
+                f"| {r['dim']} | {r['ranks']} | {kind} | {lv['mesh']['h_contact_mm']} "
+                f"| {c['dofs']} | "
                 f"{c['assembly_s']:.2f} | {c['solve_s']:.2f} | {c['total_s']:.2f} | "
-                f"{', '.join(map(str, c['krylov_iterations']))} | {c['active_set_iterations']} | "
+                f"{', '.join(map(str, c['krylov_iterations']))} "
+                f"| {c['active_set_iterations']} | "
                 + (f"{e['solve_s']:.2f} | {e['krylov_iterations']} | " if e else "- | - | ")
-                + f"{force:+.2%} | {peak:+.2%} |")
-    lines += ["", f"Time to accuracy (force and peak sigma_h within {ACCURACY:.0%} of the finest graded level):", "",
-              "| dim | ranks | project (dofs, s) | naive uniform (dofs, s) | speed-up |", "|---|---|---|---|---|"]
+                + f"{force:+.2%} | {peak:+.2%} |"
+            )
+    lines += [
+        "",
+        f"Time to accuracy (force and peak sigma_h within {ACCURACY:.0%} of the finest graded "
+        "level):",
+        "",
+        "| dim | ranks | project (dofs, s) | naive uniform (dofs, s) | speed-up |",
+        "|---|---|---|---|---|",
+    ]
     for r in runs:
         t = r["time_to_accuracy"]
         project = f"{t['project']['dofs']}, {t['project']['total_s']:.2f}"
-        naive = (f"{t['naive']['dofs']}, {t['naive']['total_s']:.2f}" if t["naive"]
-                 else f"not reached up to {t['naive_largest_dofs']} dofs")
+        naive = (
+            f"{t['naive']['dofs']}, {t['naive']['total_s']:.2f}"
+            if t["naive"]
+            else f"not reached up to {t['naive_largest_dofs']} dofs"
+        )
         speedup = f"{t['speedup']:.1f}x" if t["speedup"] else f">= {t['speedup_at_least']:.1f}x"
         lines.append(f"| {r['dim']} | {r['ranks']} | {project} | {naive} | {speedup} |")
     return "\n".join(lines + [""] + targets(runs)) + "\n"
@@ -189,18 +246,28 @@ def targets(runs):
     (the contact solve's first iterations are loose, so its counts mix tolerances) and the
     cost of the contact solve over the elastic one per level; per dim the 2-rank speed-up
     of the finest level's contact solve."""
-    lines = ["| dim | ranks | elastic Krylov it., coarsest to finest (target <= 1.5x) "
-             "| contact / elastic solve time per level (target <= 3x) |", "|---|---|---|---|"]
+    lines = [
+        "| dim | ranks | elastic Krylov it., coarsest to finest (target <= 1.5x) "
+        "| contact / elastic solve time per level (target <= 3x) |",
+        "|---|---|---|---|",
+    ]
     for r in runs:
         its = [lv["elastic"]["krylov_iterations"] for lv in r["levels"]]
         ratios = [lv["contact"]["total_s"] / lv["elastic"]["total_s"] for lv in r["levels"]]
-        lines.append(f"| {r['dim']} | {r['ranks']} | {' -> '.join(map(str, its))}: {its[-1] / its[0]:.2f}x "
-                     f"| {', '.join(f'{x:.2f}x' for x in ratios)} |")
+        lines.append(
+            f"| {r['dim']} | {r['ranks']} | {' -> '.join(map(str, its))}: {its[-1] / its[0]:.2f}x "
+            f"| {', '.join(f'{x:.2f}x' for x in ratios)} |"
+        )
     lines += ["", "| dim | finest level, 1 rank / 2 ranks (target >= 1.5x) |", "|---|---|"]
     for dim in sorted({r["dim"] for r in runs}):
-        by_ranks = {r["ranks"]: r["levels"][-1]["contact"]["total_s"] for r in runs if r["dim"] == dim}
+        by_ranks = {
+            r["ranks"]: r["levels"][-1]["contact"]["total_s"] for r in runs if r["dim"] == dim
+        }
         if 1 in by_ranks and 2 in by_ranks:
-            lines.append(f"| {dim} | {by_ranks[1]:.2f} s / {by_ranks[2]:.2f} s = {by_ranks[1] / by_ranks[2]:.2f}x |")
+            lines.append(
+                f"| {dim} | {by_ranks[1]:.2f} s / {by_ranks[2]:.2f} s "
+                f"= {by_ranks[1] / by_ranks[2]:.2f}x |"
+            )
     return lines
 
 

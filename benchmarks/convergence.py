@@ -33,9 +33,16 @@ from runs import config as run_config
 from runs.outcomes import assess, outcome_numbers
 from runs.simulate import run
 
-RUNS = {2: ["biological-2d", "hinge-2d-share80", "ball_and_socket-2d-share80", "paralysis-2d-share80",
-            "paralysis-2d-minus60-share80"],
-        3: ["biological-3d", "hinge-3d-share80", "ball_and_socket-3d-share80"]}
+RUNS = {
+    2: [
+        "biological-2d",
+        "hinge-2d-share80",
+        "ball_and_socket-2d-share80",
+        "paralysis-2d-share80",
+        "paralysis-2d-minus60-share80",
+    ],
+    3: ["biological-3d", "hinge-3d-share80", "ball_and_socket-3d-share80"],
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,8 +64,13 @@ def configured(name: str, case: Case) -> run_config.RunConfig:
     return dataclasses.replace(config, joint=config.joint.replace(mesh=case.mesh), growth=growth)
 
 
-def cases(dim: int, levels: int, coarsest: models.MeshSize, substeps: list[int],
-          mesh_substeps: int | None = None) -> tuple[list, list]:
+def cases(
+    dim: int,
+    levels: int,
+    coarsest: models.MeshSize,
+    substeps: list[int],
+    mesh_substeps: int | None = None,
+) -> tuple[list, list]:
     """(the mesh sweep at the shipped sub-steps, the sub-step sweep at the shipped mesh)."""
     shipped = run_config.load(RUNS[dim][1])
     n = shipped.growth.substeps if mesh_substeps is None else mesh_substeps
@@ -79,9 +91,15 @@ def run_case(case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm) -> dict:
             print(f"[convergence] {case.name} {name}: {seconds[name]:.0f} s", flush=True)
     numbers = outcome_numbers(rows, dim)
     verdicts = {f"{o.run}: {o.statement}": o.holds for o in assess(rows, dim, suffix="-share80")}
-    return {"case": case.name, "size_mm": case.mesh.size_mm, "contact_facets": case.mesh.contact_facets,
-            "substeps": case.substeps, "numbers": numbers, "verdicts": verdicts,
-            "wall_s": {k: round(v, 1) for k, v in seconds.items()}}
+    return {
+        "case": case.name,
+        "size_mm": case.mesh.size_mm,
+        "contact_facets": case.mesh.contact_facets,
+        "substeps": case.substeps,
+        "numbers": numbers,
+        "verdicts": verdicts,
+        "wall_s": {k: round(v, 1) for k, v in seconds.items()},
+    }
 
 
 def observed_order(values: list[float]) -> float | None:
@@ -104,16 +122,29 @@ def summarise(sweep: list[dict]) -> dict:
         values = [c["numbers"].get(key) for c in sweep]
         finest = values[-1]
         floor = absolute_floor(key)
-        close = [v is not None and finest is not None and (abs(v - finest) <= max(0.05 * abs(finest), floor))
-                 and (v * finest >= 0 or abs(v - finest) <= floor) for v in values]
-        out[key] = {"values": values, "change_finest": None if None in values[-2:] else values[-1] - values[-2],
-                    "order": observed_order([v for v in values if v is not None]), "within_5pc": close}
+        close = [
+            v is not None
+            and finest is not None
+            and (abs(v - finest) <= max(0.05 * abs(finest), floor))
+            and (v * finest >= 0 or abs(v - finest) <= floor)
+            for v in values
+        ]
+        out[key] = {
+            "values": values,
+            "change_finest": None if None in values[-2:] else values[-1] - values[-2],
+            "order": observed_order([v for v in values if v is not None]),
+            "within_5pc": close,
+        }
     verdicts = {}
     for key in sweep[-1]["verdicts"]:
         held = [c["verdicts"].get(key) for c in sweep]
         last_two = held[-2:]
-        verdicts[key] = {"holds": held, "verdict": "unresolved" if len(set(last_two)) > 1
-                         else ("holds" if last_two[-1] else "does not hold")}
+        verdicts[key] = {
+            "holds": held,
+            "verdict": "unresolved"
+            if len(set(last_two)) > 1
+            else ("holds" if last_two[-1] else "does not hold"),
+        }
     return {"numbers": out, "verdicts": verdicts}
 
 
@@ -128,26 +159,49 @@ def absolute_floor(key: str) -> float:
 
 def markdown(dim: int, meshes: list[dict], steps: list[dict]) -> str:
     lines = [f"# Convergence, {dim}D", ""]
-    for title, sweep, label in (("Mesh levels", meshes, lambda c: f"h {c['size_mm']:.4g}, n {c['contact_facets']}"),
-                                ("Growth sub-steps", steps, lambda c: f"{c['substeps']} sub-steps")):
+    for title, sweep, label in (
+        ("Mesh levels", meshes, lambda c: f"h {c['size_mm']:.4g}, n {c['contact_facets']}"),
+        ("Growth sub-steps", steps, lambda c: f"{c['substeps']} sub-steps"),
+    ):
         if not sweep:
             continue
         summary = summarise(sweep)
-        lines += [f"## {title}", "", "| outcome | " + " | ".join(label(c) for c in sweep)
-                  + " | finest change | order |", "|---" * (len(sweep) + 3) + "|"]
+        lines += [
+            f"## {title}",
+            "",
+            "| outcome | " + " | ".join(label(c) for c in sweep) + " | finest change | order |",
+            "|---" * (len(sweep) + 3) + "|",
+        ]
         for key, s in summary["numbers"].items():
-            cells = [("-" if v is None else f"{v:.4g}") + ("" if ok else " *") for v, ok in zip(s["values"], s["within_5pc"])]
+            cells = [
+                ("-" if v is None else f"{v:.4g}") + ("" if ok else " *")
+                for v, ok in zip(s["values"], s["within_5pc"])
+            ]
             order = "-" if s["order"] is None else f"{s['order']:.2f}"
             change = "-" if s["change_finest"] is None else f"{s['change_finest']:+.3g}"
             lines.append(f"| {key} | " + " | ".join(cells) + f" | {change} | {order} |")
-        lines += ["", "(* : more than 5 % from the finest value, or of the other sign)", "",
-                  "| paper finding | " + " | ".join(label(c) for c in sweep) + " | verdict |",
-                  "|---" * (len(sweep) + 2) + "|"]
+        lines += [
+            "",
+            "(* : more than 5 % from the finest value, or of the other sign)",
+            "",
+            "| paper finding | " + " | ".join(label(c) for c in sweep) + " | verdict |",
+            "|---" * (len(sweep) + 2) + "|",
+        ]
         for key, v in summary["verdicts"].items():
-            lines.append(f"| {key} | " + " | ".join("yes" if h else "no" for h in v["holds"]) + f" | {v['verdict']} |")
-        lines += ["", "| run time (s) | " + " | ".join(label(c) for c in sweep) + " |", "|---" * (len(sweep) + 1) + "|"]
+            lines.append(
+                f"| {key} | "
+                + " | ".join("yes" if h else "no" for h in v["holds"])
+                + f" | {v['verdict']} |"
+            )
+        lines += [
+            "",
+            "| run time (s) | " + " | ".join(label(c) for c in sweep) + " |",
+            "|---" * (len(sweep) + 1) + "|",
+        ]
         for name in sweep[0]["wall_s"]:
-            lines.append(f"| {name} | " + " | ".join(f"{c['wall_s'][name]:.0f}" for c in sweep) + " |")
+            lines.append(
+                f"| {name} | " + " | ".join(f"{c['wall_s'][name]:.0f}" for c in sweep) + " |"
+            )
         lines.append("")
     return "\n".join(lines) + "\n"
 
@@ -161,11 +215,15 @@ def plot(path: pathlib.Path, meshes: list[dict], steps: list[dict]) -> None:
     keys = list((meshes or steps)[-1]["numbers"])
     cols = 4
     rows = math.ceil(len(keys) / cols)
-    fig, axes = plt.subplots(rows, 2 * cols, figsize=(4.2 * cols * 2 / 1.6, 2.6 * rows), squeeze=False)
+    fig, axes = plt.subplots(
+        rows, 2 * cols, figsize=(4.2 * cols * 2 / 1.6, 2.6 * rows), squeeze=False
+    )
     for i, key in enumerate(keys):
         r, c = divmod(i, cols)
-        for ax, sweep, x, xlabel in ((axes[r, 2 * c], meshes, "size_mm", "h at the joint (mm)"),
-                                     (axes[r, 2 * c + 1], steps, "substeps", "growth sub-steps")):
+        for ax, sweep, x, xlabel in (
+            (axes[r, 2 * c], meshes, "size_mm", "h at the joint (mm)"),
+            (axes[r, 2 * c + 1], steps, "substeps", "growth sub-steps"),
+        ):
             xs = [s[x] for s in sweep if s["numbers"].get(key) is not None]
             ys = [s["numbers"][key] for s in sweep if s["numbers"].get(key) is not None]
             ax.plot(xs, ys, "o-")
@@ -184,21 +242,35 @@ def plot(path: pathlib.Path, meshes: list[dict], steps: list[dict]) -> None:
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--dim", type=int, choices=(2, 3), default=2)
     parser.add_argument("--levels", type=int, default=4, help="mesh levels (each twice the last)")
-    parser.add_argument("--coarsest-mm", type=float, default=0.125, help="articular size of the coarsest level")
-    parser.add_argument("--coarsest-facets", type=int, default=4, help="facets across a zone, coarsest level")
+    parser.add_argument(
+        "--coarsest-mm", type=float, default=0.125, help="articular size of the coarsest level"
+    )
+    parser.add_argument(
+        "--coarsest-facets", type=int, default=4, help="facets across a zone, coarsest level"
+    )
     parser.add_argument("--substeps", type=int, nargs="+", default=[1, 2, 4, 8])
-    parser.add_argument("--mesh-substeps", type=int, default=None,
-                        help="sub-steps of the mesh sweep (default: the shipped runs')")
+    parser.add_argument(
+        "--mesh-substeps",
+        type=int,
+        default=None,
+        help="sub-steps of the mesh sweep (default: the shipped runs')",
+    )
     parser.add_argument("--sweep", choices=("both", "mesh", "substeps"), default="both")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/convergence"))
-    parser.add_argument("--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")
+    parser.add_argument(
+        "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
+    )
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     coarsest = models.MeshSize(size_mm=args.coarsest_mm, contact_facets=args.coarsest_facets)
-    mesh_cases, step_cases = cases(args.dim, args.levels, coarsest, args.substeps, args.mesh_substeps)
+    mesh_cases, step_cases = cases(
+        args.dim, args.levels, coarsest, args.substeps, args.mesh_substeps
+    )
     todo = {"both": mesh_cases + step_cases, "mesh": mesh_cases, "substeps": step_cases}[args.sweep]
     done = {}
     for case in todo:
@@ -208,11 +280,21 @@ def main(argv=None) -> None:
     steps = [done[c.name] for c in step_cases if c.name in done]
     if comm.rank == 0:
         args.results.mkdir(parents=True, exist_ok=True)
-        stem = args.results / f"convergence-{args.dim}d" if args.sweep == "both" else \
-            args.results / f"convergence-{args.dim}d-{args.sweep}"
-        result = {"dim": args.dim, "ranks": comm.size, "mesh_levels": meshes, "substeps": steps,
-                  "summary": {"mesh_levels": summarise(meshes) if meshes else None,
-                              "substeps": summarise(steps) if steps else None}}
+        stem = (
+            args.results / f"convergence-{args.dim}d"
+            if args.sweep == "both"
+            else args.results / f"convergence-{args.dim}d-{args.sweep}"
+        )
+        result = {
+            "dim": args.dim,
+            "ranks": comm.size,
+            "mesh_levels": meshes,
+            "substeps": steps,
+            "summary": {
+                "mesh_levels": summarise(meshes) if meshes else None,
+                "substeps": summarise(steps) if steps else None,
+            },
+        }
         stem.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
         stem.with_suffix(".md").write_text(markdown(args.dim, meshes, steps))
         plot(stem.with_suffix(".png"), meshes, steps)

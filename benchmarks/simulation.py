@@ -34,24 +34,44 @@ def benchmark(name: str, comm: MPI.Comm, steps: int | None = None) -> dict:
     started = time.perf_counter()
     rows = run(config, folder / name, stop_after=steps, comm=comm)
     total = time.perf_counter() - started
-    per_step = [{"step": int(r["step"]), "substep": int(r["substep"]), "phase": r["phase"],
-                 "poses": sum(1 for k, v in r.items() if k.endswith("_force_mN") and v != ""),
-                 **{p: float(r[p]) for p in PARTS}} for r in rows[1:]]
+    per_step = [
+        {
+            "step": int(r["step"]),
+            "substep": int(r["substep"]),
+            "phase": r["phase"],
+            "poses": sum(1 for k, v in r.items() if k.endswith("_force_mN") and v != ""),
+            **{p: float(r[p]) for p in PARTS},
+        }
+        for r in rows[1:]
+    ]
     if comm.rank == 0:
         shutil.rmtree(folder)
     totals = {p: sum(s[p] for s in per_step) for p in PARTS}
     poses = sum(s["poses"] for s in per_step)
-    return {"config": name, "ranks": comm.size, "mesh": str(config.joint.mesh), "substeps": config.growth.substeps,
-            "steps_run": per_step[-1]["step"] if per_step else 0, "steps": config.steps, "total_s": total,
-            "totals": totals, "shares": {p: totals[p] / totals["wall_s"] for p in PARTS if p != "wall_s"},
-            "poses_solved": poses, "contact_s_per_pose": totals["contact_s"] / poses if poses else None,
-            "per_step": per_step}
+    return {
+        "config": name,
+        "ranks": comm.size,
+        "mesh": str(config.joint.mesh),
+        "substeps": config.growth.substeps,
+        "steps_run": per_step[-1]["step"] if per_step else 0,
+        "steps": config.steps,
+        "total_s": total,
+        "totals": totals,
+        "shares": {p: totals[p] / totals["wall_s"] for p in PARTS if p != "wall_s"},
+        "poses_solved": poses,
+        "contact_s_per_pose": totals["contact_s"] / poses if poses else None,
+        "per_step": per_step,
+    }
 
 
 def main(argv: list[str]) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("names", nargs="*", default=["hinge-2d"])
-    parser.add_argument("--steps", type=int, default=None, help="stop after this many of the paper's steps")
+    parser.add_argument(
+        "--steps", type=int, default=None, help="stop after this many of the paper's steps"
+    )
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     out = pathlib.Path(__file__).parent / "results"
@@ -63,10 +83,14 @@ def main(argv: list[str]) -> None:
             path = out / f"simulation-{name}-{comm.size}ranks{part}.json"
             path.write_text(json.dumps(result, indent=2) + "\n")
             t = result["totals"]
-            print(f"{name} on {comm.size} ranks: {result['total_s']:.1f} s for {result['steps_run']} of "
-                  f"{result['steps']} steps (contact {t['contact_s']:.1f}, growth {t['growth_s']:.1f}, "
-                  f"remesh {t['remesh_s']:.1f}, output {t['output_s']:.1f}; "
-                  f"{result['contact_s_per_pose']:.2f} s a pose) -> {path}", flush=True)
+            print(
+                f"{name} on {comm.size} ranks: {result['total_s']:.1f} s for "
+                f"{result['steps_run']} of {result['steps']} steps (contact {t['contact_s']:.1f}, "
+                f"growth {t['growth_s']:.1f}, "
+                f"remesh {t['remesh_s']:.1f}, output {t['output_s']:.1f}; "
+                f"{result['contact_s_per_pose']:.2f} s a pose) -> {path}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

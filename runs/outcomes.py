@@ -58,7 +58,9 @@ def _kinds(dim: int, suffix: str) -> dict[str, str]:
 BODIES = ("proximal", "distal")
 
 
-def assess(runs: dict[str, list[dict]], dim: int, suffix: str = "", reference_suffix: str = "") -> list[Outcome]:
+def assess(
+    runs: dict[str, list[dict]], dim: int, suffix: str = "", reference_suffix: str = ""
+) -> list[Outcome]:
     """Outcomes for the runs present among {kind}-{dim}d{suffix}; the
     biological-only run biological-{dim}d{reference_suffix} is the reference.
     Shapes are judged by the midline depth across one radius (um, positive
@@ -66,43 +68,92 @@ def assess(runs: dict[str, list[dict]], dim: int, suffix: str = "", reference_su
     kinds = _kinds(dim, suffix)
     bio_name = f"biological-{dim}d{reference_suffix}"
     bio = runs.get(bio_name)
-    depth = lambda rows, b: final(rows, f"{b}_depth_um")
+
+    def depth(rows, body):
+        return final(rows, f"{body}_depth_um")
+
     out = []
     if bio is not None:
         d = [depth(bio, b) for b in BODIES]
-        out.append(Outcome(bio_name, "both joint surfaces stay convex",
-                           f"midline depth proximal {d[0]:.2f} um, distal {d[1]:.2f} um", min(d), "um"))
+        out.append(
+            Outcome(
+                bio_name,
+                "both joint surfaces stay convex",
+                f"midline depth proximal {d[0]:.2f} um, distal {d[1]:.2f} um",
+                min(d),
+                "um",
+            )
+        )
     hinge = runs.get(kinds["hinge"])
     if hinge is not None:
         d, k = depth(hinge, "distal"), final(hinge, "distal_curvature_per_mm")
-        out.append(Outcome(kinds["hinge"], "distal surface slightly concave at the midline",
-                           f"distal midline depth {d:.2f} um, curvature {k:.3f} 1/mm", -d, "um"))
+        out.append(
+            Outcome(
+                kinds["hinge"],
+                "distal surface slightly concave at the midline",
+                f"distal midline depth {d:.2f} um, curvature {k:.3f} 1/mm",
+                -d,
+                "um",
+            )
+        )
         post = growth_ratio(hinge, "proximal_posterior_mm3")
         ant = growth_ratio(hinge, "proximal_anterior_mm3")
-        out.append(Outcome(kinds["hinge"], "more proximal growth posteriorly than anteriorly",
-                           f"proximal epiphysis grew x{post:.4f} posterior, x{ant:.4f} anterior", post / ant - 1, "1"))
+        out.append(
+            Outcome(
+                kinds["hinge"],
+                "more proximal growth posteriorly than anteriorly",
+                f"proximal epiphysis grew x{post:.4f} posterior, x{ant:.4f} anterior",
+                post / ant - 1,
+                "1",
+            )
+        )
     ball = runs.get(kinds["ball_and_socket"])
     if ball is not None:
         d = [depth(ball, b) for b in BODIES]
-        out.append(Outcome(kinds["ball_and_socket"], "the flat proximal surface turns concave",
-                           f"proximal midline depth {d[0]:.2f} um (initially {initial(ball, 'proximal_depth_um'):.2f})",
-                           -d[0], "um"))
-        out.append(Outcome(kinds["ball_and_socket"], "the distal head stays convex",
-                           f"distal midline depth {d[1]:.2f} um", d[1], "um"))
+        out.append(
+            Outcome(
+                kinds["ball_and_socket"],
+                "the flat proximal surface turns concave",
+                f"proximal midline depth {d[0]:.2f} um "
+                f"(initially {initial(ball, 'proximal_depth_um'):.2f})",
+                -d[0],
+                "um",
+            )
+        )
+        out.append(
+            Outcome(
+                kinds["ball_and_socket"],
+                "the distal head stays convex",
+                f"distal midline depth {d[1]:.2f} um",
+                d[1],
+                "um",
+            )
+        )
     for key in ("paralysis", "paralysis_minus60"):
         paralysed = runs.get(kinds.get(key))
         if paralysed is None or bio is None:
             continue
         d = [depth(paralysed, b) for b in BODIES]
         db = [depth(bio, b) for b in BODIES]
-        out.append(Outcome(kinds[key], "both surfaces flatter than biological-only",
-                           f"midline depth proximal {d[0]:.2f}, distal {d[1]:.2f} um against "
-                           f"{db[0]:.2f}, {db[1]:.2f}", min(db[0] - d[0], db[1] - d[1]), "um"))
+        out.append(
+            Outcome(
+                kinds[key],
+                "both surfaces flatter than biological-only",
+                f"midline depth proximal {d[0]:.2f}, distal {d[1]:.2f} um against "
+                f"{db[0]:.2f}, {db[1]:.2f}",
+                min(db[0] - d[0], db[1] - d[1]),
+                "um",
+            )
+        )
     return out
 
 
 def _poses(rows: list[dict]) -> list[str]:
-    return [k[len("pose_"):-len("_force_mN")] for k in rows[0] if k.startswith("pose_") and k.endswith("_force_mN")]
+    return [
+        k[len("pose_") : -len("_force_mN")]
+        for k in rows[0]
+        if k.startswith("pose_") and k.endswith("_force_mN")
+    ]
 
 
 def _first(rows: list[dict], key: str) -> float | None:
@@ -113,7 +164,9 @@ def _last(rows: list[dict], key: str) -> float | None:
     return next((float(r[key]) for r in reversed(rows[1:]) if r.get(key) not in (None, "")), None)
 
 
-def outcome_numbers(runs: dict[str, list[dict]], dim: int, suffix: str = "-share80") -> dict[str, float]:
+def outcome_numbers(
+    runs: dict[str, list[dict]], dim: int, suffix: str = "-share80"
+) -> dict[str, float]:
     """Every number the paper's findings are judged on, by name: per run, the
     midline depths (and their change from biological-only growth), the change
     of midline curvature from biological-only growth, the posterior/anterior
@@ -140,11 +193,13 @@ def outcome_numbers(runs: dict[str, list[dict]], dim: int, suffix: str = "-share
                 if bio is not None:
                     out[f"{kind}_{b}{plane}_depth_change_um"] = final(rows, key) - final(bio, key)
             if bio is not None:
-                out[f"{kind}_{b}_curvature_change_per_mm"] = (final(rows, f"{b}_curvature_per_mm")
-                                                              - final(bio, f"{b}_curvature_per_mm"))
+                out[f"{kind}_{b}_curvature_change_per_mm"] = final(
+                    rows, f"{b}_curvature_per_mm"
+                ) - final(bio, f"{b}_curvature_per_mm")
         if kind == "hinge":
-            out["hinge_posterior_anterior_ratio"] = (growth_ratio(rows, "proximal_posterior_mm3")
-                                                     / growth_ratio(rows, "proximal_anterior_mm3"))
+            out["hinge_posterior_anterior_ratio"] = growth_ratio(
+                rows, "proximal_posterior_mm3"
+            ) / growth_ratio(rows, "proximal_anterior_mm3")
         for pose in _poses(rows):
             out[f"{kind}_force_{pose}_mN"] = _last(rows, f"pose_{pose}_force_mN")
             peak = _first(rows, f"pose_{pose}_peak_contact_MPa")
@@ -155,16 +210,23 @@ def outcome_numbers(runs: dict[str, list[dict]], dim: int, suffix: str = "-share
 
 def markdown(outcomes: list[Outcome]) -> str:
     lines = ["| run | the paper | measured | holds |", "| --- | --- | --- | --- |"]
-    lines += [f"| {o.run} | {o.statement} | {o.measured} | {'yes' if o.holds else '**no**'} |" for o in outcomes]
+    lines += [
+        f"| {o.run} | {o.statement} | {o.measured} | {'yes' if o.holds else '**no**'} |"
+        for o in outcomes
+    ]
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("out", type=pathlib.Path, help="the folder holding the run folders")
     parser.add_argument("--dim", type=int, default=2, choices=(2, 3))
     parser.add_argument("--suffix", default="", help="run-name suffix of a variant, e.g. -share80")
-    parser.add_argument("--reference-suffix", default="", help="run-name suffix of the biological-only run")
+    parser.add_argument(
+        "--reference-suffix", default="", help="run-name suffix of the biological-only run"
+    )
     args = parser.parse_args(argv)
     runs = {p.name: read(p) for p in sorted(args.out.iterdir()) if (p / "metrics.csv").is_file()}
     print(markdown(assess(runs, args.dim, args.suffix, args.reference_suffix)), end="")

@@ -146,9 +146,14 @@ def _chain(segments: np.ndarray, lateral: np.ndarray | None, what: str) -> np.nd
     return np.ascontiguousarray(best)
 
 
-def section_curve(mesh, facet_tags, surface: Surface, point: np.ndarray | None = None,
-                  normal: np.ndarray | None = None,
-                  lateral: np.ndarray | None = None) -> np.ndarray:
+def section_curve(
+    mesh,
+    facet_tags,
+    surface: Surface,
+    point: np.ndarray | None = None,
+    normal: np.ndarray | None = None,
+    lateral: np.ndarray | None = None,
+) -> np.ndarray:
     """The section of a boundary surface by a plane, as one ordered polyline on every rank.
 
     Args:
@@ -191,8 +196,9 @@ def section_curve(mesh, facet_tags, surface: Surface, point: np.ndarray | None =
     return _chain(segments, lateral, what)
 
 
-def profile_coordinates(curve: np.ndarray, origin: np.ndarray, outward: np.ndarray,
-                        lateral: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def profile_coordinates(
+    curve: np.ndarray, origin: np.ndarray, outward: np.ndarray, lateral: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """In-plane coordinates of a curve.
 
     Args:
@@ -334,8 +340,10 @@ class _Curve:
         it was, so a widened, mesh-dependent fit shows in the results."""
         distance_along = np.abs(self.arc - arc)
         if len(distance_along) < MIN_FIT_POINTS:
-            raise ValueError(f"only {len(distance_along)} curve points, {MIN_FIT_POINTS} needed for a fit: "
-                             "refine the mesh")
+            raise ValueError(
+                f"only {len(distance_along)} curve points, {MIN_FIT_POINTS} needed for a fit: "
+                "refine the mesh"
+            )
         half_width = max(half_width, float(np.sort(distance_along)[MIN_FIT_POINTS - 1]))
         near = distance_along <= half_width * (1 + 1e-9)
         centre = self.at(arc)
@@ -347,8 +355,13 @@ class _Curve:
         normal = np.array([-tangent[1], tangent[0]])
         A, B, C, _ = a
         side = np.sign(B * normal[0] + C * normal[1])  # grad F at the centre point
-        return _Fit(centre, half_width, a, float(2 * A * side / half_width),
-                    float(1e3 * half_width * np.sqrt(np.mean(distance**2))))
+        return _Fit(
+            centre,
+            half_width,
+            a,
+            float(2 * A * side / half_width),
+            float(1e3 * half_width * np.sqrt(np.mean(distance**2))),
+        )
 
 
 def _fitted_point(fit: _Fit) -> np.ndarray:
@@ -364,8 +377,9 @@ def _fitted_point(fit: _Fit) -> np.ndarray:
     return fit.centre - fit.scale * delta * np.array([B, C]) / grad
 
 
-def measure_profile(t: np.ndarray, h: np.ndarray, radius_mm: float,
-                    params: ProfileParameters = ProfileParameters()) -> ProfileMeasures:
+def measure_profile(
+    t: np.ndarray, h: np.ndarray, radius_mm: float, params: ProfileParameters = ProfileParameters()
+) -> ProfileMeasures:
     """Curvature profile and midline depth of a section profile.
 
     Args:
@@ -390,7 +404,8 @@ def measure_profile(t: np.ndarray, h: np.ndarray, radius_mm: float,
         raise ValueError(
             f"the curve reaches arc [{curve.arc[0]:.4g}, {curve.arc[-1]:.4g}] mm about its "
             f"midline, less than the half fit window {b:.4g} mm on a side: narrow "
-            "profile.fit_width_fraction")
+            "profile.fit_width_fraction"
+        )
     arcs = np.linspace(lo, hi, params.samples)
     fits = [curve.fit(a, b) for a in arcs]
     midline = curve.fit(0.0, b)
@@ -402,7 +417,8 @@ def measure_profile(t: np.ndarray, h: np.ndarray, radius_mm: float,
     if None in ends:
         raise ValueError(
             f"the curve spans t = [{curve.p[:, 0].min():.4g}, {curve.p[:, 0].max():.4g}] mm, "
-            f"not the chord [-{W / 2:.4g}, {W / 2:.4g}] mm: narrow profile.chord_width_fraction")
+            f"not the chord [-{W / 2:.4g}, {W / 2:.4g}] mm: narrow profile.chord_width_fraction"
+        )
     left, right = (_fitted_point(curve.fit(a, b)) for a in ends)
     middle = _fitted_point(midline)
     chord = (right - left) / np.linalg.norm(right - left)
@@ -426,8 +442,9 @@ def measure_profile(t: np.ndarray, h: np.ndarray, radius_mm: float,
 # -- Glue: the profile of a surface of a mesh ---------------------------------------------
 
 
-def section_frame(axis: np.ndarray,
-                  plane: str = "sagittal") -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def section_frame(
+    axis: np.ndarray, plane: str = "sagittal"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """(outward, lateral, plane normal) of a section through a rudiment's long axis.
 
     Args:
@@ -457,9 +474,16 @@ def section_frame(axis: np.ndarray,
     return (outward, forward, across) if plane == "sagittal" else (outward, across, forward)
 
 
-def surface_profile(mesh, facet_tags, surface: Surface, origin: np.ndarray, axis: np.ndarray,
-                    radius_mm: float, params: ProfileParameters = ProfileParameters(),
-                    plane: str = "sagittal") -> ProfileMeasures:
+def surface_profile(
+    mesh,
+    facet_tags,
+    surface: Surface,
+    origin: np.ndarray,
+    axis: np.ndarray,
+    radius_mm: float,
+    params: ProfileParameters = ProfileParameters(),
+    plane: str = "sagittal",
+) -> ProfileMeasures:
     """The measures of a surface's section through a rudiment's long axis (collective).
 
     Args:

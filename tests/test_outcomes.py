@@ -15,18 +15,27 @@ from runs import config as run_config
 from runs.outcomes import assess
 from runs.simulate import run
 
-RUNS = ["biological-2d", "hinge-2d-share80", "ball_and_socket-2d-share80", "paralysis-2d-share80",
-        "paralysis-2d-minus60-share80"]
+RUNS = [
+    "biological-2d",
+    "hinge-2d-share80",
+    "ball_and_socket-2d-share80",
+    "paralysis-2d-share80",
+    "paralysis-2d-minus60-share80",
+]
 
-pytestmark = pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="2D runs judged once, serially; "
-                                "1 against 2 ranks is test_simulate's")
+pytestmark = pytest.mark.skipif(
+    MPI.COMM_WORLD.size > 1,
+    reason="2D runs judged once, serially; 1 against 2 ranks is test_simulate's",
+)
 
 
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
     folder = tmp_path_factory.mktemp("paper-2d")
     rows = {name: run(run_config.load(name), folder / name, comm=MPI.COMM_SELF) for name in RUNS}
-    steps = {name: run_config.load(name).steps * run_config.load(name).growth.substeps for name in RUNS}
+    steps = {
+        name: run_config.load(name).steps * run_config.load(name).growth.substeps for name in RUNS
+    }
     assert all(len(r) == steps[name] + 1 for name, r in rows.items())
     return {(o.run, o.statement): o for o in assess(rows, dim=2, suffix="-share80")}
 
@@ -57,19 +66,28 @@ def test_ball_and_socket_head_stays_convex(outcomes):
     check(outcomes, "ball_and_socket-2d-share80", "the distal head stays convex")
 
 
-@pytest.mark.xfail(strict=True, reason="disagrees with the paper: the distal cap, loaded at its apex in "
-                   "every pose, keeps a convex midline (docs/results.md)")
+@pytest.mark.xfail(
+    strict=True,
+    reason="disagrees with the paper: the distal cap, loaded at its apex in "
+    "every pose, keeps a convex midline (docs/results.md)",
+)
 def test_hinge_distal_surface_slightly_concave(outcomes):
     check(outcomes, "hinge-2d-share80", "distal surface slightly concave at the midline")
 
 
-@pytest.mark.xfail(strict=True, reason="disagrees with the paper: the plate's centre, compressed most in "
-                   "the neutral pose, bulges (docs/results.md)")
+@pytest.mark.xfail(
+    strict=True,
+    reason="disagrees with the paper: the plate's centre, compressed most in "
+    "the neutral pose, bulges (docs/results.md)",
+)
 def test_ball_and_socket_plate_turns_concave(outcomes):
     check(outcomes, "ball_and_socket-2d-share80", "the flat proximal surface turns concave")
 
 
-@pytest.mark.xfail(strict=True, reason="disagrees with the paper: at -60 degrees only the distal surface "
-                   "flattens (docs/results.md)")
+@pytest.mark.xfail(
+    strict=True,
+    reason="disagrees with the paper: at -60 degrees only the distal surface "
+    "flattens (docs/results.md)",
+)
 def test_paralysis_at_minus_60_flattens_both_surfaces(outcomes):
     check(outcomes, "paralysis-2d-minus60-share80", "both surfaces flatter than biological-only")

@@ -242,13 +242,18 @@ def test_grown_mesh_from_a_run(comm, shared_tmp_path):
     config = run_config.parse(
         {
             "name": "grown",
-            "geometry": {"kind": "hinge", "dim": 2, "capsule": False, "mesh": "default"},
+            "geometry": {
+                "kind": "hinge",
+                "dim": 2,
+                "capsule": False,
+                "mesh": {"size_mm": 0.0625, "contact_facets": 8},
+            },
             "poses": {"45": {"sagittal_deg": 45.0}, "90": {"sagittal_deg": 90.0}},
             "phases": [
                 {"kind": "static", "steps": 1, "poses": ["45"]},
                 {"kind": "dynamic", "steps": 1, "poses": ["45", "90"]},
             ],
-            "growth": {"biological_share": 0.8},
+            "growth": {"biological_share": 0.8, "substeps": 1, "max_strain_increment": 0.25},
         }
     )
     rows = run(config, shared_tmp_path / "grown", comm=comm)

@@ -17,6 +17,11 @@ from runs.config import ConfigError
 from runs.metrics import TIMING
 from runs.simulate import RunError, run
 
+# The tests' runs take the paper's whole steps (one sub-step each) on a coarse
+# mesh, whose increments (0.14 at a share of 0.8) the shipped bound would refuse:
+# they test the pipeline, docs/convergence.md what the step and mesh do.
+ONE_SUBSTEP = {"substeps": 1, "max_strain_increment": 0.25}
+
 
 def configuration(kind="hinge", phases=None, poses=None, **geometry):
     data = {
@@ -24,6 +29,7 @@ def configuration(kind="hinge", phases=None, poses=None, **geometry):
         "geometry": {"kind": kind, "dim": 2, "capsule": False, "mesh": "coarse", **geometry},
         "poses": poses or {"45": {"sagittal_deg": 45.0}},
         "phases": phases or [{"kind": "biological", "steps": 3}],
+        "growth": dict(ONE_SUBSTEP),
     }
     return run_config.parse(data)
 
@@ -137,7 +143,7 @@ def hinge_configuration(**growth):
         "geometry": {"kind": "hinge", "dim": 2, "capsule": False, "mesh": "coarse"},
         "poses": HINGE_POSES,
         "phases": HINGE_PHASES,
-        "growth": growth,
+        "growth": {**ONE_SUBSTEP, **growth},
     }
     return run_config.parse(data)
 
@@ -203,7 +209,7 @@ def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
         'name = "killed"\n[geometry]\nkind = "hinge"\ndim = 2\ncapsule = false\nmesh = "coarse"\n'
         "[poses]\n45 = { sagittal_deg = 45.0 }\n"
         '[[phases]]\nkind = "static"\nsteps = 4\nposes = ["45"]\n'
-        "[growth]\nbiological_share = 0.8\n"
+        "[growth]\nbiological_share = 0.8\nsubsteps = 1\nmax_strain_increment = 0.25\n"
     )
     config = run_config.load(toml)
     whole = run(config, tmp_path / "whole" / "killed", comm=comm)
@@ -244,6 +250,7 @@ def _one_static_step(name, solver=None):
         "geometry": {"kind": "paralysis", "dim": 2, "capsule": False, "mesh": "coarse"},
         "poses": {"axial": {"sagittal_deg": 0.0}},
         "phases": [{"kind": "static", "steps": 1, "poses": ["axial"]}],
+        "growth": dict(ONE_SUBSTEP),
     }
     if solver is not None:
         data["solver"] = solver

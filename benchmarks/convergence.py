@@ -10,7 +10,7 @@ Every paper run of the dimension is run
 - at the shipped mesh with 1, 2, 4, ... growth sub-steps (`--substeps`).
 
 Each simulation writes into OUT/<case>/<run>/ and resumes there, so a stopped
-study goes on where it stopped. The outcome numbers (runs/outcomes.py) of
+study goes on where it stopped; a finished one is read back. The outcome numbers (runs/outcomes.py) of
 every case go to OUT/convergence-<dim>d.json and .md: per level, the change
 between the two finest levels, the observed order of convergence from the
 three finest, and whether each paper verdict holds, flips or is unresolved
@@ -29,7 +29,9 @@ import pathlib
 from mpi4py import MPI
 
 import models
+from runs import checkpoint
 from runs import config as run_config
+from runs.metrics import read_metrics
 from runs.outcomes import assess, outcome_numbers
 from runs.simulate import run
 
@@ -84,7 +86,14 @@ def run_case(case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm) -> dict:
     rows, seconds = {}, {}
     for name in RUNS[dim]:
         folder = out / case.name / name
-        rows[name] = run(configured(name, case), folder, resume=True, comm=comm)
+        config = configured(name, case)
+        state = checkpoint.read_state(folder / "state.json")
+        if state is not None and state["completed_steps"] == config.steps:
+            # Finished: read, not resumed, so that a study made before a change of
+            # the shipped defaults (which its config.toml records) can be reported.
+            rows[name] = read_metrics(folder / "metrics.csv")
+        else:
+            rows[name] = run(config, folder, resume=True, comm=comm)
         # From the run's own record, so that a resumed study reports what the steps took.
         seconds[name] = sum(float(r["wall_s"]) for r in rows[name][1:])
         if comm.rank == 0:

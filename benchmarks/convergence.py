@@ -10,11 +10,12 @@ Every paper run of the dimension is run
 - at the shipped mesh with 1, 2, 4, ... growth sub-steps (`--substeps`).
 
 Each simulation writes into OUT/<case>/<run>/ and resumes there, so a stopped
-study goes on where it stopped; a finished one is read back. The outcome numbers (runs/outcomes.py) of
-every case go to OUT/convergence-<dim>d.json and .md: per level, the change
+study goes on where it stopped; a finished one is read back. The outcome
+numbers (runs/outcomes.py) of every case go to
+benchmarks/results/convergence-<dim>d.json and .md: per level, the change
 between the two finest levels, the observed order of convergence from the
 three finest, and whether each paper verdict holds, flips or is unresolved
-(its sign changes between the two finest levels). OUT/convergence-<dim>d.png
+(its sign changes between the two finest levels); convergence-<dim>d.png
 plots each outcome against h and against the sub-steps.
 """
 

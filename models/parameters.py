@@ -111,10 +111,15 @@ class MeshSize:
     it away from the rudiments. About a contact zone the fine size holds
     within `contact_margin` zone radii and grows back to `size_mm` by
     `contact_grading` mm of element size per mm of distance.
+
+    The default is the resolution at which the 2D paper runs' outcomes settle
+    (docs/convergence.md): their contact zones, 0.07-0.1 mm across, need 16
+    facets; at 0.0625 mm and 8 facets the hinge's distal midline depth still
+    moves by 0.8 um, three times its change from biological-only growth.
     """
 
-    size_mm: float = 0.0625
-    contact_facets: int = 8
+    size_mm: float = 0.03125
+    contact_facets: int = 16
     far_ratio: float = 1.5
     capsule_ratio: float = 16.0
     contact_margin: float = 1.5
@@ -122,7 +127,7 @@ class MeshSize:
 
     # Named levels (size_mm, contact_facets): from the tests' coarse meshes to
     # production; "fine" is twice the resolution of "default" in both numbers.
-    LEVELS = {"coarse": (0.15, 4), "default": (0.0625, 8), "fine": (0.03125, 16)}
+    LEVELS = {"coarse": (0.15, 4), "default": (0.03125, 16), "fine": (0.015625, 32)}
     MAX_CONTACT_FACETS = 64
 
     @classmethod

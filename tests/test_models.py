@@ -36,12 +36,14 @@ def truncated_ball_measure(rc, h, dim):
     return 2 * h * math.sqrt(rc**2 - h**2) + 2 * rc**2 * math.asin(h / rc)
 
 
-# --- Volumes against closed forms, default mesh size -----------------------
+# --- Volumes against closed forms, at 0.0625 mm (the faceting error at a finer ---
+# --- size is smaller still; 3D meshes at the default size take longer to make) ---
+MEDIUM = MeshSize(size_mm=0.0625, contact_facets=8)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_hinge_rudiment_volumes(comm, dim):
-    joint = models.hinge(dim=dim, capsule=None)
+    joint = models.hinge(dim=dim, capsule=None, mesh=MEDIUM)
     jm = models.create_mesh(joint, comm)
     exact = rudiment_measure(joint.rudiment.radius_mm, joint.rudiment.length_mm, dim)
     for body in (Body.PROXIMAL, Body.DISTAL):
@@ -50,7 +52,7 @@ def test_hinge_rudiment_volumes(comm, dim):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_ball_and_socket_volumes_with_capsule(comm, dim):
-    joint = models.ball_and_socket(dim=dim, sagittal_deg=40.0)
+    joint = models.ball_and_socket(dim=dim, sagittal_deg=40.0, mesh=MEDIUM)
     jm = models.create_mesh(joint, comm)
     plate, rud, cap = joint.plate, joint.rudiment, joint.capsule
     exact_plate = (

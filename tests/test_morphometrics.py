@@ -11,15 +11,17 @@ from runs.profiles import ProfileParameters
 
 # The coarse test meshes hold too few articular nodes for the default fit window.
 WIDE = ProfileParameters(fit_width_fraction=1.0)
+# 3D at the default size takes long to mesh; the closed forms hold at 0.0625 mm.
+MEDIUM = models.MeshSize(size_mm=0.0625, contact_facets=8)
 
 
 @pytest.mark.parametrize(
     "joint",
     [
         models.hinge(dim=2),
-        models.hinge(dim=3, capsule=None),
+        models.hinge(dim=3, capsule=None, mesh=MEDIUM),
         models.ball_and_socket(dim=2, sagittal_deg=40.0),
-        models.ball_and_socket(dim=3, capsule=None),
+        models.ball_and_socket(dim=3, capsule=None, mesh=MEDIUM),
     ],
     ids=["hinge-2d", "hinge-3d", "ball-2d", "ball-3d"],
 )

@@ -8,6 +8,8 @@ disagreement, and fails once the model starts to agree, so that the docs
 get updated.
 """
 
+import pathlib
+
 import pytest
 from mpi4py import MPI
 
@@ -24,15 +26,18 @@ RUNS = [
 ]
 
 pytestmark = pytest.mark.skipif(
-    MPI.COMM_WORLD.size > 1,
-    reason="2D runs judged once, serially; 1 against 2 ranks is test_simulate's",
+    MPI.COMM_WORLD.size == 1,
+    reason="2D runs judged once, on 2 ranks as the runs are made; 1 against 2 ranks is "
+    "test_simulate's",
 )
 
 
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("paper-2d")
-    rows = {name: run(run_config.load(name), folder / name, comm=MPI.COMM_SELF) for name in RUNS}
+    comm = MPI.COMM_WORLD
+    folder = str(tmp_path_factory.mktemp("paper-2d")) if comm.rank == 0 else None
+    folder = pathlib.Path(comm.bcast(folder, root=0))
+    rows = {name: run(run_config.load(name), folder / name, comm=comm) for name in RUNS}
     steps = {
         name: run_config.load(name).steps * run_config.load(name).growth.substeps for name in RUNS
     }

@@ -34,7 +34,7 @@ from runs import checkpoint
 from runs import config as run_config
 from runs.metrics import read_metrics
 from runs.outcomes import assess, outcome_numbers
-from runs.simulate import run
+from runs.simulate import RunError, run
 
 RUNS = {
     2: [
@@ -73,18 +73,21 @@ def cases(
     coarsest: models.MeshSize,
     substeps: list[int],
     mesh_substeps: int | None = None,
+    substeps_mesh: models.MeshSize | None = None,
 ) -> tuple[list, list]:
-    """(the mesh sweep at the shipped sub-steps, the sub-step sweep at the shipped mesh)."""
+    """(the mesh sweep at the shipped sub-steps, the sub-step sweep at the shipped mesh),
+    or at the sub-steps and mesh given."""
     shipped = run_config.load(RUNS[dim][1])
     n = shipped.growth.substeps if mesh_substeps is None else mesh_substeps
     meshes = [Case(coarsest.refined(2**k) if k else coarsest, n) for k in range(levels)]
-    steps = [Case(shipped.joint.mesh, n) for n in substeps]
+    mesh = shipped.joint.mesh if substeps_mesh is None else substeps_mesh
+    steps = [Case(mesh, n) for n in substeps]
     return meshes, steps
 
 
 def run_case(case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm) -> dict:
     """Run every paper run of `dim` at `case` (resuming); its outcome numbers."""
-    rows, seconds = {}, {}
+    rows, seconds, stopped = {}, {}, {}
     for name in RUNS[dim]:
         folder = out / case.name / name
         config = configured(name, case)
@@ -94,7 +97,15 @@ def run_case(case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm) -> dict:
             # the shipped defaults (which its config.toml records) can be reported.
             rows[name] = read_metrics(folder / "metrics.csv")
         else:
-            rows[name] = run(config, folder, resume=True, comm=comm)
+            try:
+                rows[name] = run(config, folder, resume=True, comm=comm)
+            except RunError as error:
+                # The guard on the growth-strain increment, say: the case has no
+                # numbers for this run, and the study says why.
+                stopped[name] = str(error)
+                if comm.rank == 0:
+                    print(f"[convergence] {case.name} {name}: stopped: {error}", flush=True)
+                continue
         # From the run's own record, so that a resumed study reports what the steps took.
         seconds[name] = sum(float(r["wall_s"]) for r in rows[name][1:])
         if comm.rank == 0:
@@ -109,6 +120,7 @@ def run_case(case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm) -> dict:
         "numbers": numbers,
         "verdicts": verdicts,
         "wall_s": {k: round(v, 1) for k, v in seconds.items()},
+        "stopped": stopped,
     }
 
 
@@ -200,7 +212,7 @@ def markdown(dim: int, meshes: list[dict], steps: list[dict]) -> str:
         for key, v in summary["verdicts"].items():
             lines.append(
                 f"| {key} | "
-                + " | ".join("yes" if h else "no" for h in v["holds"])
+                + " | ".join("-" if h is None else ("yes" if h else "no") for h in v["holds"])
                 + f" | {v['verdict']} |"
             )
         lines += [
@@ -208,10 +220,14 @@ def markdown(dim: int, meshes: list[dict], steps: list[dict]) -> str:
             "| run time (s) | " + " | ".join(label(c) for c in sweep) + " |",
             "|---" * (len(sweep) + 1) + "|",
         ]
-        for name in sweep[0]["wall_s"]:
-            lines.append(
-                f"| {name} | " + " | ".join(f"{c['wall_s'][name]:.0f}" for c in sweep) + " |"
-            )
+        for name in dict.fromkeys(n for c in sweep for n in [*c["wall_s"], *c["stopped"]]):
+            cells = [
+                f"{c['wall_s'][name]:.0f}" if name in c["wall_s"] else "stopped" for c in sweep
+            ]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        for c in sweep:
+            for name, why in c["stopped"].items():
+                lines.append(f"\n{label(c)}, {name} stopped: {why}")
         lines.append("")
     return "\n".join(lines) + "\n"
 
@@ -270,6 +286,14 @@ def main(argv=None) -> None:
         default=None,
         help="sub-steps of the mesh sweep (default: the shipped runs')",
     )
+    parser.add_argument(
+        "--substeps-mesh",
+        type=float,
+        nargs=2,
+        metavar=("SIZE_MM", "FACETS"),
+        default=None,
+        help="mesh of the sub-step sweep (default: the shipped runs')",
+    )
     parser.add_argument("--sweep", choices=("both", "mesh", "substeps"), default="both")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/convergence"))
     parser.add_argument(
@@ -278,8 +302,12 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     coarsest = models.MeshSize(size_mm=args.coarsest_mm, contact_facets=args.coarsest_facets)
+    substeps_mesh = None
+    if args.substeps_mesh is not None:
+        size, facets = args.substeps_mesh
+        substeps_mesh = models.MeshSize(size_mm=size, contact_facets=int(facets))
     mesh_cases, step_cases = cases(
-        args.dim, args.levels, coarsest, args.substeps, args.mesh_substeps
+        args.dim, args.levels, coarsest, args.substeps, args.mesh_substeps, substeps_mesh
     )
     todo = {"both": mesh_cases + step_cases, "mesh": mesh_cases, "substeps": step_cases}[args.sweep]
     done = {}

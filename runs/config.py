@@ -152,8 +152,8 @@ class Growth:
     the rates, grows, warps and realigns (1: the paper's steps as they are).
     The default, 4, is where the 2D paper runs' outcomes stop moving with the
     sub-step: from 4 to 8 every midline depth moves by less than 0.1 um and the
-    hinge's numbers by less than 2 %, from 2 to 4 the hinge's distal depth
-    change by 1 um (docs/convergence.md).
+    hinge's depth change, curvature change and growth ratio by less than 2 %;
+    from 2 to 4 its distal depth change moves by 1 um (docs/convergence.md).
     max_strain_increment: a sub-step whose largest nodal growth-strain
     increment |eps_g| exceeds this stops the run, naming the substeps that
     would keep it under: the growth is applied as a small-strain eigenstrain,

@@ -55,44 +55,37 @@ def check(outcomes, run_name, statement):
     assert outcome.margin > MARGIN[outcome.unit], f"{run_name}: {statement}: {outcome.measured}"
 
 
-def test_biological_growth_keeps_surfaces_convex(outcomes):
-    check(outcomes, "biological-2d", "both joint surfaces stay convex")
+def _disagrees(reason):
+    return pytest.mark.xfail(
+        strict=True, reason=f"disagrees with the paper: {reason} (docs/results.md)"
+    )
 
 
-def test_hinge_grows_more_posteriorly(outcomes):
-    check(outcomes, "hinge-2d-share80", "more proximal growth posteriorly than anteriorly")
-
-
-def test_paralysis_flattens_both_surfaces(outcomes):
-    check(outcomes, "paralysis-2d-share80", "both surfaces flatter than biological-only")
-
-
-def test_ball_and_socket_head_stays_convex(outcomes):
-    check(outcomes, "ball_and_socket-2d-share80", "the distal head stays convex")
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="disagrees with the paper: the distal cap, loaded at its apex in "
-    "every pose, keeps a convex midline (docs/results.md)",
+@pytest.mark.parametrize(
+    "run_name, statement",
+    [
+        ("biological-2d", "both joint surfaces stay convex"),
+        ("hinge-2d-share80", "more proximal growth posteriorly than anteriorly"),
+        ("paralysis-2d-share80", "both surfaces flatter than biological-only"),
+        ("ball_and_socket-2d-share80", "the distal head stays convex"),
+        pytest.param(
+            "hinge-2d-share80",
+            "distal surface slightly concave at the midline",
+            marks=_disagrees(
+                "the distal cap, loaded at its apex in every pose, keeps a convex midline"
+            ),
+        ),
+        pytest.param(
+            "ball_and_socket-2d-share80",
+            "the flat proximal surface turns concave",
+            marks=_disagrees("the plate's centre, compressed most in the neutral pose, bulges"),
+        ),
+        pytest.param(
+            "paralysis-2d-minus60-share80",
+            "both surfaces flatter than biological-only",
+            marks=_disagrees("at -60 degrees only the distal surface flattens"),
+        ),
+    ],
 )
-def test_hinge_distal_surface_slightly_concave(outcomes):
-    check(outcomes, "hinge-2d-share80", "distal surface slightly concave at the midline")
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="disagrees with the paper: the plate's centre, compressed most in "
-    "the neutral pose, bulges (docs/results.md)",
-)
-def test_ball_and_socket_plate_turns_concave(outcomes):
-    check(outcomes, "ball_and_socket-2d-share80", "the flat proximal surface turns concave")
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="disagrees with the paper: at -60 degrees only the distal surface "
-    "flattens (docs/results.md)",
-)
-def test_paralysis_at_minus_60_flattens_both_surfaces(outcomes):
-    check(outcomes, "paralysis-2d-minus60-share80", "both surfaces flatter than biological-only")
+def test_the_papers_findings(outcomes, run_name, statement):
+    check(outcomes, run_name, statement)

@@ -153,7 +153,9 @@ def summarise(sweep: list[dict]) -> dict:
         ]
         out[key] = {
             "values": values,
-            "change_finest": None if None in values[-2:] else values[-1] - values[-2],
+            "change_finest": None
+            if len(values) < 2 or None in values[-2:]
+            else values[-1] - values[-2],
             "order": observed_order([v for v in values if v is not None]),
             "within_5pc": close,
         }
@@ -314,8 +316,8 @@ def main(argv=None) -> None:
     for case in todo:
         if case.name not in done:
             done[case.name] = run_case(case, args.dim, args.out, comm)
-    meshes = [done[c.name] for c in mesh_cases if c.name in done]
-    steps = [done[c.name] for c in step_cases if c.name in done]
+    meshes = [done[c.name] for c in mesh_cases if c.name in done and args.sweep != "substeps"]
+    steps = [done[c.name] for c in step_cases if c.name in done and args.sweep != "mesh"]
     if comm.rank == 0:
         args.results.mkdir(parents=True, exist_ok=True)
         stem = (

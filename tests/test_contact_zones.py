@@ -51,7 +51,8 @@ def test_ball_on_plate_zone(comm):
     _, (plate, ball) = _zones(joint, comm, [{"sagittal_deg": 0.0}])
     R = joint.rudiment.radius_mm
     assert plate.zone_radius_mm == pytest.approx(math.sqrt(2 * DELTA * R), rel=0.05)
-    assert abs(plate.centre[0]) < 1e-9  # below the plate's centre, on the axis
+    # Below the plate's centre: the faceted cap touches at a vertex within an element of it.
+    assert abs(plate.centre[0]) < joint.mesh.size_mm
 
 
 @pytest.mark.parametrize("dim", [2, 3])

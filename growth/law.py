@@ -6,7 +6,11 @@
     eps_g = (eps_b + eps_m) dt
 
 sigma_h = tr(sigma)/3 in MPa with tension positive, one P1 function per load
-pose of the step; the mean runs over the poses. All fields are P1 functions on
+pose of the step; the mean runs over the poses. The paper's "sh is the
+compressive hydrostatic stress" is read by `stimulus`: the signed sigma_h, or
+only its compressive part min(sigma_h, 0) in each pose. Nodes outside the
+stimulus (near the supports, growth.support_band_mm) keep eps_m = 0. All
+fields are P1 functions on
 the same space, so the law is a per-node operation on their arrays (ghosts
 included, hence consistent without communication).
 """
@@ -17,10 +21,11 @@ from dataclasses import dataclass
 from enum import Enum
 
 import dolfinx
+import numpy as np
 import ufl
 from mpi4py import MPI
 
-from models.validation import check, number, positive
+from models.validation import check, choice, number, positive
 
 
 class Phase(str, Enum):
@@ -29,20 +34,24 @@ class Phase(str, Enum):
 
 
 SIGN = {Phase.STATIC: 1.0, Phase.DYNAMIC: -1.0}
+STIMULI = ("signed", "compressive")
 
 
 @dataclass(frozen=True)
 class GrowthLawParameters:
     """weight_per_MPa: mechanobiological weight w [1/MPa], >= 0; 0 = biological only.
     dt_steps: growth time of one step [steps], > 0.
+    stimulus: "signed" (sigma_h as it is) or "compressive" (min(sigma_h, 0)).
     """
 
     weight_per_MPa: float = 1.0
     dt_steps: float = 1.0
+    stimulus: str = "signed"
 
     def __post_init__(self):
         number("weight_per_MPa", self.weight_per_MPa, 0.0)
         positive("dt_steps", self.dt_steps)
+        choice("stimulus", self.stimulus, STIMULI)
 
 
 @dataclass(frozen=True)
@@ -55,19 +64,39 @@ class GrowthRates:
 
 
 def growth_rates(
-    cd: dolfinx.fem.Function, sigma_h, phase: Phase, params: GrowthLawParameters
+    cd: dolfinx.fem.Function,
+    sigma_h,
+    phase: Phase,
+    params: GrowthLawParameters,
+    stimulated: np.ndarray | None = None,
 ) -> GrowthRates:
-    """The rates and growth strain at every node, from the density cd and the
-    hydrostatic stresses sigma_h (a list over the step's poses; an empty list
-    means an unloaded step, eps_m = 0). The stresses are interpolated into the
-    space of cd, which is exact when they are P1 on the same mesh."""
+    """The rates and growth strain at every node.
+
+    Args:
+        cd: the chondrocyte density, P1.
+        sigma_h: the hydrostatic stresses of the step's poses (an empty list:
+            an unloaded step, eps_m = 0), interpolated into the space of cd,
+            which is exact when they are P1 on the same mesh.
+        phase: static or dynamic.
+        params: the weight, the growth time and the reading of the stimulus.
+        stimulated: per node of cd's space (ghosts included), whether it takes
+            the stimulus; None: every node.
+
+    Returns:
+        The biological and mechanical rates and the growth strain.
+    """
     phase = Phase(phase)
     V = cd.function_space
     mean_sigma = dolfinx.fem.Function(V)
     for s in sigma_h:
         pose = dolfinx.fem.Function(V)
         pose.interpolate(s)
-        mean_sigma.x.array[:] += pose.x.array / len(sigma_h)
+        stimulus = (
+            np.minimum(pose.x.array, 0.0) if params.stimulus == "compressive" else pose.x.array
+        )
+        mean_sigma.x.array[:] += stimulus / len(sigma_h)
+    if stimulated is not None:
+        mean_sigma.x.array[~stimulated] = 0.0
 
     eps_b, eps_m, eps_g = (
         dolfinx.fem.Function(V, name=n)

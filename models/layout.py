@@ -54,48 +54,189 @@ def distal_rotation(sagittal_deg: float, frontal_deg: float) -> np.ndarray:
 def pose_motion(start: Joint, target: Joint) -> tuple[np.ndarray, np.ndarray]:
     """The rigid motion x -> Q x + t that takes the distal rudiment from the
     pose of `start` to that of `target`: turned about its hemisphere centre,
-    which goes to where the target pose puts it. In the joint's dimension."""
+    which goes to where the target pose puts it (by `target.kinematics.pivot`).
+    In the joint's dimension."""
     Q = (
         distal_rotation(target.sagittal_deg, target.frontal_deg)
         @ distal_rotation(start.sagittal_deg, start.frontal_deg).T
     )
-    centre = {}
-    for name, joint in (("start", start), ("target", target)):
-        f = _frames_3d(joint)[Body.DISTAL]
-        centre[name] = f.apex + f.radius_mm * f.axis
-    t = centre["target"] - Q @ centre["start"]
+    t = head_centre(target) - Q @ head_centre(start)
     if start.dim == 3:
         return Q, t
     keep = [0, 2]
     return Q[np.ix_(keep, keep)], t[keep]
 
 
+def head_centre(joint: Joint) -> np.ndarray:
+    """The distal hemisphere centre in the joint's pose, 3D."""
+    f = _frames_3d(joint)[Body.DISTAL]
+    return f.apex + f.radius_mm * f.axis
+
+
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+def _centre_about_proximal(joint: Joint, a: np.ndarray) -> np.ndarray:
+    """The distal head centre with the distal axis `a` through the proximal
+    joint centre, the head the gap away from the proximal body."""
+    R, g = joint.rudiment.radius_mm, joint.gap_mm
+    if joint.kind == "ball_and_socket":
+        # The distal axis passes through the centre of the plate's face; the
+        # top of the distal cap, its point nearest the plate, stays the gap below it.
+        return np.array([0, 0, g / 2]) + (R + g) / float(-a @ _Z) * a
+    # Past 90 degrees the cap faces the proximal shaft, not the proximal cap: it
+    # stays the gap away from that cylinder.
+    reach = 2 * R + g
+    rise = float(a @ _Z)
+    distance = reach if rise <= 0 else reach / math.sqrt(1 - rise**2)
+    return np.array([0, 0, g / 2 + R]) + distance * a
+
+
+def _rolled_centre(joint: Joint, a: np.ndarray) -> np.ndarray:
+    """The distal head centre of a head that has rolled, without slip, from the
+    aligned pose to the axis `a`."""
+    R, g = joint.rudiment.radius_mm, joint.gap_mm
+    if joint.kind == "ball_and_socket":
+        # On the flat plate the head rolls the arc R phi along the shaft's lean.
+        lean = a - (a @ _Z) * _Z
+        phi = math.acos(min(1.0, float(-a @ _Z)))
+        side = lean / np.linalg.norm(lean) if np.linalg.norm(lean) > 1e-12 else lean
+        return np.array([0, 0, g / 2 - R - g]) + R * phi * side
+    # Two equal heads rolling on each other: the line of centres bisects the
+    # axes (-z of the proximal, a of the distal, both away from the joint).
+    n = (a - _Z) / np.linalg.norm(a - _Z)
+    return np.array([0, 0, g / 2 + R]) + (2 * R + g) * n
+
+
 def _frames_3d(joint: Joint) -> dict[Body, Frame]:
     R, L, g = joint.rudiment.radius_mm, joint.rudiment.length_mm, joint.gap_mm
-    z = np.array([0.0, 0.0, 1.0])
     a = distal_axis(joint.sagittal_deg, joint.frontal_deg)
     if joint.kind == "ball_and_socket":
         proximal = Frame(
-            np.array([0, 0, g / 2]), z, joint.plate.thickness_mm, joint.plate.radius_mm, "plate"
+            np.array([0, 0, g / 2]), _Z, joint.plate.thickness_mm, joint.plate.radius_mm, "plate"
         )
-        # The distal axis passes through the centre of the plate's face, so a
-        # load along it presses towards that centre and the contact moves
-        # across the plate with the pose; the top of the distal cap, its point
-        # nearest the plate, stays the gap below it.
-        centre = proximal.apex + (R + g) / float(-a @ z) * a
     else:
-        proximal = Frame(np.array([0, 0, g / 2]), z, L, R, "rudiment")
-        # The distal rudiment turns about the proximal hemisphere centre, its
-        # axis through that centre, so that a load along its axis presses its
-        # cap onto the proximal rudiment in every pose. Past 90 degrees its cap
-        # faces the proximal shaft, not the proximal cap: it stays the gap
-        # away from that cylinder.
-        reach = 2 * R + g
-        rise = float(a @ z)
-        distance = reach if rise <= 0 else reach / math.sqrt(1 - rise**2)
-        centre = proximal.apex + R * z + distance * a
+        proximal = Frame(np.array([0, 0, g / 2]), _Z, L, R, "rudiment")
+    pivot = joint.kinematics.pivot
+    if pivot == "proximal_centre":
+        centre = _centre_about_proximal(joint, a)
+    elif pivot == "distal_centre":
+        sagittal, frontal = joint.kinematics.reference_deg or (
+            joint.sagittal_deg,
+            joint.frontal_deg,
+        )
+        centre = _centre_about_proximal(joint, distal_axis(sagittal, frontal))
+    else:
+        centre = _rolled_centre(joint, a)
     distal = Frame(centre - R * a, a, L, R, "rudiment")
     return {Body.PROXIMAL: proximal, Body.DISTAL: distal}
+
+
+def load_direction(joint: Joint) -> np.ndarray:
+    """The unit direction the distal rudiment is pressed in, in the joint's
+    pose and dimension (`joint.kinematics.direction`)."""
+    frames = _frames_3d(joint)
+    rule = joint.kinematics.direction
+    if rule == "distal_axis":
+        d = -frames[Body.DISTAL].axis
+    elif rule == "proximal_axis" or joint.kind == "ball_and_socket":
+        # Towards the proximal element along its axis; for the plate that is
+        # also its normal, the "centres" press of a head on a flat face.
+        d = frames[Body.PROXIMAL].axis
+    else:
+        proximal_centre = frames[Body.PROXIMAL].apex + joint.rudiment.radius_mm * _Z
+        d = proximal_centre - head_centre(joint)
+        d = d / np.linalg.norm(d)
+    return d if joint.dim == 3 else d[[0, 2]]
+
+
+@dataclass(frozen=True)
+class Touch:
+    """Where the distal rudiment, moved rigidly along its load direction, first
+    touches the proximal body (the bodies as the geometry builds them, before
+    meshing); vectors in the joint's dimension."""
+
+    distance_mm: float  # how far it moved
+    point: np.ndarray  # the touch point
+    normal: np.ndarray  # the contact normal there, from the distal body towards the proximal
+    load_angle_deg: float  # between the load direction and the normal
+
+
+def _segment_distance(p0, p1, q0, q1) -> tuple[float, np.ndarray, np.ndarray]:
+    """Distance between segments [p0, p1] and [q0, q1], and the closest points."""
+    u, v, w = p1 - p0, q1 - q0, p0 - q0
+    a, b, c, d, e = u @ u, u @ v, v @ v, u @ w, v @ w
+    denominator = a * c - b * b
+    s = np.clip((b * e - c * d) / denominator, 0.0, 1.0) if denominator > 1e-14 * a * c else 0.0
+    t = np.clip((b * s + e) / c, 0.0, 1.0)
+    s = np.clip((b * t - d) / a, 0.0, 1.0)
+    p, q = p0 + s * u, q0 + t * v
+    return float(np.linalg.norm(p - q)), p, q
+
+
+def first_touch(joint: Joint) -> Touch:
+    """The first touch of the distal rudiment pressed along load_direction(joint).
+
+    The rudiments are capsules (a segment swept by a ball of the radius): the
+    cap and the shaft both count; the plate is a disc, touched on its face.
+
+    Raises:
+        ParameterError: naming loading.direction (or loading.pivot) when the
+            bodies overlap in the pose, or when the motion misses the proximal
+            body or slides along it (the normal part of the motion is nil):
+            no contact could carry the load.
+    """
+    frames = _frames_3d(joint)
+    R = joint.rudiment.radius_mm
+    d = load_direction(joint)
+    d = d if joint.dim == 3 else np.array([d[0], 0.0, d[1]])
+    head = head_centre(joint)
+    shaft_end = head + (joint.rudiment.length_mm - R) * frames[Body.DISTAL].axis
+    what = (
+        f"loading.direction = {joint.kinematics.direction!r} with loading.pivot = "
+        f"{joint.kinematics.pivot!r} at sagittal {joint.sagittal_deg:g}, frontal "
+        f"{joint.frontal_deg:g} deg"
+    )
+    proximal = frames[Body.PROXIMAL]
+    if proximal.shape == "plate":
+        if d[2] <= 1e-9:
+            raise ParameterError(f"{what} moves the distal rudiment away from the plate")
+        s = (proximal.apex[2] - head[2] - R) / d[2]
+        point = head + s * d + R * _Z
+        normal = _Z
+        if np.linalg.norm(point[:2]) > proximal.radius_mm:
+            raise ParameterError(f"{what} misses the plate: the touch point is off its face")
+    else:
+        p_centre = proximal.apex + R * _Z
+        p_end = p_centre + (proximal.length_mm - R) * _Z
+
+        def clearance(s):
+            return _segment_distance(head + s * d, shaft_end + s * d, p_centre, p_end)
+
+        if clearance(0.0)[0] <= 2 * R:
+            raise ParameterError(f"{what} puts the distal rudiment into the proximal one")
+        # March to the first overlap (the clearance can fall and rise again on a
+        # miss), then bisect it.
+        step, s = R / 50, 0.0
+        while clearance(s + step)[0] > 2 * R:
+            s += step
+            if s > 4 * R + joint.gap_mm:
+                raise ParameterError(f"{what} misses the proximal rudiment")
+        lo, hi = s, s + step
+        for _ in range(60):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if clearance(mid)[0] > 2 * R else (lo, mid)
+        _, on_distal, on_proximal = clearance(hi)
+        normal = (on_proximal - on_distal) / np.linalg.norm(on_proximal - on_distal)
+        point, s = on_distal + R * normal, hi
+    angle = math.degrees(math.acos(np.clip(d @ normal, -1.0, 1.0)))
+    if angle > 89.0:
+        raise ParameterError(
+            f"{what} slides the distal rudiment along the proximal body ({angle:.1f} deg from "
+            "the contact normal): it cannot press them together"
+        )
+    keep = slice(None) if joint.dim == 3 else [0, 2]
+    return Touch(float(s), point[keep], normal[keep], angle)
 
 
 def layout(joint: Joint) -> dict[Body, Frame]:

@@ -166,6 +166,52 @@ def is_whole_dim(value) -> bool:
     return is_whole(value) and value in (2, 3)
 
 
+PIVOTS = ("proximal_centre", "distal_centre", "rolling")
+DIRECTIONS = ("distal_axis", "proximal_axis", "centres")
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """How the distal rudiment is placed in a pose and which way it is pressed
+    (docs/model.md section 2). The paper says only that "a displacement was
+    applied to the lower surface of the distal rudiment towards the proximal
+    element, with the angle and position of the displacement determined by the
+    type of movement", so each reading is a value here.
+
+    `pivot`: where the distal rudiment turns between poses.
+        "proximal_centre": its axis passes through the proximal joint centre
+        (the hinge's proximal hemisphere centre; the centre of the plate's face).
+        "distal_centre": its own hemisphere centre stays where the reference
+        pose puts it under "proximal_centre".
+        "rolling": the line of the two head centres bisects the rudiment axes
+        (the contact moves by half the pose angle over each head); for the
+        plate, the head rolls on the plate without slip.
+    `direction`: the displacement of the distal rudiment's loaded end.
+        "distal_axis": along its own axis; "proximal_axis": along the proximal
+        rudiment's axis; "centres": from the distal head centre towards the
+        proximal one (for the plate: along the plate's normal), a normal press.
+    `reference_deg`: (sagittal, frontal) of the pose that fixes the pivot of
+        "distal_centre" (a run's start pose); None: the joint's own pose.
+    """
+
+    pivot: str = "proximal_centre"
+    direction: str = "distal_axis"
+    reference_deg: tuple[float, float] | None = None
+
+    def __post_init__(self):
+        choice("loading.pivot", self.pivot, PIVOTS)
+        choice("loading.direction", self.direction, DIRECTIONS)
+        if self.reference_deg is not None:
+            check(
+                "kinematics.reference_deg",
+                self.reference_deg,
+                isinstance(self.reference_deg, tuple)
+                and len(self.reference_deg) == 2
+                and all(is_number(a) for a in self.reference_deg),
+                "None or (sagittal_deg, frontal_deg)",
+            )
+
+
 HINGE_ANGLE_LIMIT_DEG = 135.0  # beyond it the shafts, not the ends, would meet
 BALL_ANGLE_LIMIT_DEG = 80.0
 
@@ -177,11 +223,9 @@ class Joint:
     `sagittal_deg` rotates the distal rudiment in the sagittal (x-z) plane:
     0 is aligned with the proximal rudiment, positive swings its shaft towards
     -x (posterior), as in flexion. `frontal_deg` rotates it in the frontal
-    (y-z) plane (ball and socket only, 3D only). In the hinge and paralysis
-    the distal rudiment turns about the proximal hemisphere centre, its axis
-    through it, as far away as leaves exactly `gap_mm` between the bodies; in
-    the ball and socket its axis passes through the centre of the plate's
-    face, its cap `gap_mm` below the plate.
+    (y-z) plane (ball and socket only, 3D only). Where the distal rudiment
+    sits in the pose, and which way it is pressed, is `kinematics`; in every
+    pose its head is `gap_mm` from the proximal body.
     """
 
     kind: str = "hinge"
@@ -193,11 +237,17 @@ class Joint:
     frontal_deg: float = 0.0
     capsule: Capsule | None = field(default_factory=Capsule)
     mesh: MeshSize = field(default_factory=MeshSize)
+    kinematics: Kinematics = field(default_factory=Kinematics)
 
     def __post_init__(self):
         choice("kind", self.kind, KINDS)
         check("dim", self.dim, is_whole_dim(self.dim), "2 or 3")
-        for key, kind in (("rudiment", Rudiment), ("plate", Plate), ("mesh", MeshSize)):
+        for key, kind in (
+            ("rudiment", Rudiment),
+            ("plate", Plate),
+            ("mesh", MeshSize),
+            ("kinematics", Kinematics),
+        ):
             check(
                 key,
                 getattr(self, key),

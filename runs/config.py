@@ -41,9 +41,12 @@ import tomllib
 from dataclasses import dataclass, field
 
 import models
+from growth.density import DensityParameters
 from growth.eigenstrain import EigenstrainParameters
+from growth.law import STIMULI
 from growth.warp import QualityParameters
-from models.layout import check_contained
+from models.layout import check_contained, first_touch
+from models.parameters import DIRECTIONS, PIVOTS
 from models.validation import (
     ParameterError,
     check,
@@ -161,7 +164,17 @@ class Growth:
     of order 1 (a 3D run at a share of 0.8 in whole steps: 1.4) gives a shape
     that depends on how the step was cut. The default, 0.1, lets through the
     converged 2D runs (0.02-0.06 at 4 sub-steps, on every mesh level) and
-    stops the hinge in whole steps (0.18 at 0.0625 mm and 8 facets)."""
+    stops the hinge in whole steps (0.18 at 0.0625 mm and 8 facets).
+    stimulus: which sigma_h drives eps_m, the paper's "sh is the compressive
+    hydrostatic stress": "signed" (tension inverts the effect) or "compressive"
+    (min(sigma_h, 0): tension neither promotes nor inhibits).
+    support_band_mm: nodes within this distance of the clamped and loaded ends
+    take no stimulus, and do not count in the calibration of w: the paper's
+    Fig. 2 shows compression "due to the fixed boundary condition" there (0:
+    every node counts).
+    k_per_step: the scale k of the density, the biological rate [1/step]; the
+    paper's "k = 11 x 10^3" has no unit and its expansion coefficient is not
+    given, so the growth per step is a choice."""
 
     density: str = "cubic"
     weight_per_MPa: float = 1.0
@@ -169,6 +182,9 @@ class Growth:
     biological_share: float | None = None
     substeps: int = 4
     max_strain_increment: float = 0.1
+    stimulus: str = "signed"
+    support_band_mm: float = 0.0
+    k_per_step: float = DensityParameters.k_per_step
 
     def __post_init__(self):
         choice("growth.density", self.density, ("cubic", "linear"))
@@ -178,6 +194,9 @@ class Growth:
             number("growth.biological_share", self.biological_share, 0.0, 1.0, low_open=True)
         whole("growth.substeps", self.substeps, 1, MAX_SUBSTEPS)
         number("growth.max_strain_increment", self.max_strain_increment, 0.0, 1.0, low_open=True)
+        choice("growth.stimulus", self.stimulus, STIMULI)
+        number("growth.support_band_mm", self.support_band_mm, 0.0, 10.0)
+        number("growth.k_per_step", self.k_per_step, 0.0, 1.0, low_open=True)
 
 
 MAX_SUBSTEPS = 64
@@ -380,41 +399,36 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
             growth_table["biological_share"],
             "only without growth.weight_per_MPa (the share sets the weight)",
         )
-    share = growth_table.get("biological_share")
-    growth = Growth(
-        density=_choice(
-            "growth.density", growth_table.get("density", "cubic"), ("cubic", "linear")
-        ),
-        weight_per_MPa=_number(
-            "growth.weight_per_MPa", growth_table.get("weight_per_MPa", 1.0), 0.0
-        ),
-        xi_one_at=_choice(
-            "growth.xi_one_at", growth_table.get("xi_one_at", "articular"), ("articular", "far")
-        ),
-        biological_share=None
-        if share is None
-        else _number("growth.biological_share", share, 0.0, 1.0, low_open=True),
-        substeps=_whole(
-            "growth.substeps", growth_table.get("substeps", Growth.substeps), 1, MAX_SUBSTEPS
-        ),
-        max_strain_increment=_number(
-            "growth.max_strain_increment",
-            growth_table.get("max_strain_increment", Growth.max_strain_increment),
-            0.0,
-            1.0,
-            low_open=True,
-        ),
+    with _rekeyed(""):
+        growth = Growth(**growth_table)
+    loading_table = _only(
+        "loading", data.get("loading", {}), {"indentation_mm", "pivot", "direction"}
     )
-    loading_table = _only("loading", data.get("loading", {}), {"indentation_mm"})
     loading = Loading(
         _number(
             "loading.indentation_mm",
-            loading_table.get("indentation_mm", 0.010),
+            loading_table.get("indentation_mm", Loading.indentation_mm),
             0.0,
             joint.gap_mm,
             low_open=True,
         )
     )
+    # The kinematics are the geometry's (where the distal rudiment sits in a pose), read
+    # from [loading] as the paper describes them there; "distal_centre" turns about where
+    # the start pose puts the distal head.
+    kinematics = models.Kinematics(
+        pivot=_choice("loading.pivot", loading_table.get("pivot", "proximal_centre"), PIVOTS),
+        direction=_choice(
+            "loading.direction", loading_table.get("direction", "distal_axis"), DIRECTIONS
+        ),
+        reference_deg=(joint.sagittal_deg, joint.frontal_deg),
+    )
+    joint = joint.replace(kinematics=kinematics)
+    for phase in phases:
+        for pose_name in phase.poses:
+            p = poses[pose_name]
+            with _rekeyed(f"poses.{pose_name}: "):
+                first_touch(joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg))
     return RunConfig(
         name=name,
         joint=joint,

@@ -43,11 +43,16 @@ from scipy.spatial import cKDTree
 import models
 from growth.density import DensityParameters, set_density
 from growth.eigenstrain import GrowthProblem
-from growth.law import GrowthLawParameters, Phase, biological_share, growth_rates
+from growth.law import (
+    GrowthLawParameters,
+    Phase,
+    biological_share,
+    growth_rates,
+)
 from growth.realign import approach_distance, realign
 from growth.warp import mean_ratio, orientation, warp
 from models import Body, MeshError, ParameterError, Surface
-from models.layout import pose_motion
+from models.layout import load_direction, pose_motion
 from models.parallel import on_rank
 from models.rigid import body_nodes, move, surface_vertices
 from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS
@@ -121,7 +126,7 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
     try:
         Q, t = pose_motion(config.joint, config.joint_at(pose))
         move(mesh, body_nodes(mesh, jm.cell_tags, Body.DISTAL), Q, t)
-        direction = -models.layout(config.joint_at(pose))[Body.DISTAL].axis
+        direction = load_direction(config.joint_at(pose))
         bring_into_contact(
             mesh,
             jm.cell_tags,
@@ -163,8 +168,7 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
         peak = -mesh.comm.allreduce(float(sigma[:n_owned].min(initial=0.0)), op=MPI.MIN)
         near_mm = PEAK_BAND_OF_RADIUS * config.joint.rudiment.radius_mm
         pressed = np.concatenate(mesh.comm.allgather(solver.pairs.centre[result.pressure_mpa > 0]))
-        ends = surface_vertices(mesh, jm.facet_tags, tuple(FAR_END.values()))
-        ends = ends.reshape(-1, mesh.geometry.dim)
+        ends = support_points(jm)
         return Pose(
             sigma,
             1e3 * float(np.linalg.norm(result.contact_force)),
@@ -233,17 +237,47 @@ def density_field(
     return cd
 
 
+def support_points(jm: models.JointMesh) -> np.ndarray:
+    """The vertices of the clamped and loaded ends, the same on every rank."""
+    ends = surface_vertices(jm.mesh, jm.facet_tags, tuple(FAR_END.values()))
+    return ends.reshape(-1, jm.mesh.geometry.dim)
+
+
+def stimulated_nodes(
+    jm: models.JointMesh, W: dolfinx.fem.FunctionSpace, frames0: dict, band_mm: float
+) -> np.ndarray | None:
+    """Whether each node of W (ghosts included) is farther than `band_mm` from
+    the clamped and the loaded end, each taken as the flat disc of the body's
+    far end (its centre now, its axis and radius as built); None if band_mm is 0.
+    """
+    if band_mm <= 0:
+        return None
+    gdim = jm.mesh.geometry.dim
+    x = W.tabulate_dof_coordinates()[:, :gdim]
+    far = np.ones(len(x), dtype=bool)
+    for body in RUDIMENTS:
+        centre = far_end_centre(jm.mesh, jm.facet_tags, body)
+        axis, radius = frames0[body].axis, frames0[body].radius_mm
+        along = (x - centre) @ axis
+        across = np.linalg.norm((x - centre) - np.outer(along, axis), axis=1)
+        far &= np.hypot(along, np.maximum(across - radius, 0.0)) > band_mm
+    return far
+
+
 def calibrated_weight(
     cd: dolfinx.fem.Function,
     sigmas: list,
     phase: Phase,
     cell_tags: dolfinx.mesh.MeshTags,
     share: float,
+    law: GrowthLawParameters,
+    stimulated: np.ndarray | None,
 ) -> float:
     """The weight w that gives both rudiments together the biological share
-    `share`: with B = int |eps_b| and M = int |eps_m| at w = 1, the share is
+    `share`: with B = int |eps_b| and M = int |eps_m| at w = 1 (the run's
+    reading of the stimulus, on the nodes that take it), the share is
     B / (B + w M)."""
-    unit = growth_rates(cd, sigmas, phase, GrowthLawParameters(weight_per_MPa=1.0))
+    unit = growth_rates(cd, sigmas, phase, dataclasses.replace(law, weight_per_MPa=1.0), stimulated)
     mesh = cd.function_space.mesh
     dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)(tuple(int(b) for b in RUDIMENTS))
     B, M = (
@@ -322,8 +356,25 @@ def _mesh_name(folder: str, step: int, substep: int, n: int) -> str:
     return f"{folder}/step-{step:04d}" + ("" if substep == n else f".{substep}")
 
 
-def _config_text(config: RunConfig) -> str:
-    """What config.toml records: the file as written, and what the run overrode of it."""
+def readings(config: RunConfig) -> dict:
+    """The run's value of each choice the paper leaves open (docs/model.md), by TOML key."""
+    k, g = config.joint.kinematics, config.growth
+    return {
+        "loading.pivot": k.pivot,
+        "loading.direction": k.direction,
+        "growth.stimulus": g.stimulus,
+        "growth.support_band_mm": g.support_band_mm,
+        "growth.k_per_step": g.k_per_step,
+        "growth.density": g.density,
+        "growth.xi_one_at": g.xi_one_at,
+        "growth.biological_share": g.biological_share,
+        "growth.weight_per_MPa": None if g.biological_share is not None else g.weight_per_MPa,
+    }
+
+
+def config_text(config: RunConfig) -> str:
+    """What config.toml records: the file as written, what the run overrode of it,
+    and, as comments, the reading of every open choice, defaults included."""
     if not config.source:
         return json.dumps(config.name)
     text = config.source.read_text()
@@ -332,6 +383,10 @@ def _config_text(config: RunConfig) -> str:
         value = config.joint.mesh if part == "mesh" else getattr(config, part)
         if value != (written.joint.mesh if part == "mesh" else getattr(written, part)):
             text += f"\n# run with the {part} overridden: {value}\n"
+    text += "\n# The paper's open choices as this run read them (docs/model.md):\n"
+    for key, value in readings(config).items():
+        if value is not None:
+            text += f"#   {key} = {json.dumps(value)}\n"
     return text
 
 
@@ -370,7 +425,7 @@ def run(
             f"{out} holds a run ({state['completed_steps']} steps done): pass --resume to go on "
             "from its last completed step, or choose another --out"
         )
-    text = _config_text(config)
+    text = config_text(config)
     recorded = out / "config.toml"
     if state is not None and (not recorded.is_file() or recorded.read_text() != text):
         raise RunError(
@@ -386,7 +441,7 @@ def run(
 
     frames0 = models.layout(config.joint)
     radius0 = config.joint.rudiment.radius_mm
-    rest_direction = -frames0[Body.DISTAL].axis
+    rest_direction = load_direction(config.joint)
     n = config.growth.substeps
     cols = columns(config)
     if state is None:
@@ -416,7 +471,11 @@ def run(
     done = state["completed_steps"] * n + state.get("completed_substeps", 0)
     rows = [r for r in read_metrics(metrics_path) if _row_progress(r, n) <= done]
 
-    density = DensityParameters(profile=config.growth.density, xi_one_at=config.growth.xi_one_at)
+    density = DensityParameters(
+        profile=config.growth.density,
+        xi_one_at=config.growth.xi_one_at,
+        k_per_step=config.growth.k_per_step,
+    )
     last = config.steps if stop_after is None else min(config.steps, stop_after)
     for index in range(done + 1, _progress(last, n, n) + 1):
         step, substep = (index - 1) // n + 1, (index - 1) % n + 1
@@ -462,16 +521,17 @@ def run(
             s.x.array[:] = p.sigma_h
             sigmas.append(s)
         kind = Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC
+        stimulated = stimulated_nodes(jm, W, frames0, config.growth.support_band_mm)
+        law = GrowthLawParameters(dt_steps=1.0 / n, stimulus=config.growth.stimulus)
         if sigmas and config.growth.biological_share is not None and "weight_per_MPa" not in state:
             state["weight_per_MPa"] = calibrated_weight(
-                cd, sigmas, kind, jm.cell_tags, config.growth.biological_share
+                cd, sigmas, kind, jm.cell_tags, config.growth.biological_share, law, stimulated
             )
-        law = GrowthLawParameters(
-            weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa),
-            dt_steps=1.0 / n,
+        law = dataclasses.replace(
+            law, weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa)
         )
         row["weight_per_MPa"] = law.weight_per_MPa
-        rates = growth_rates(cd, sigmas, kind, law)
+        rates = growth_rates(cd, sigmas, kind, law, stimulated)
         increment = largest_increment(rates.strain, jm.cell_tags)
         row["max_strain_increment"] = increment
         if increment > config.growth.max_strain_increment:

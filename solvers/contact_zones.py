@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.layout import layout, pose_motion
+from models.layout import load_direction, pose_motion
 from models.mesh import JointMesh
 from models.parameters import Joint
 from models.refinement import Zone
@@ -60,7 +60,7 @@ def touch_zone(
     try:
         Q, t = pose_motion(start, pose)
         move(mesh, body_nodes(mesh, cell_tags, Body.DISTAL), Q, t)
-        d = -layout(pose)[Body.DISTAL].axis
+        d = load_direction(pose)
         moving = surface_vertices(mesh, facet_tags, Surface.DISTAL_ARTICULAR)
         fixed = surface_vertices(mesh, facet_tags, PROXIMAL_CONTACT)
     finally:

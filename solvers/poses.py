@@ -20,6 +20,7 @@ import numpy as np
 from mpi4py import MPI
 
 import models
+from models.layout import load_direction
 from models.tags import PROXIMAL_CONTACT, RUDIMENTS, Body, Surface
 from solvers.contact import ContactSolver
 from solvers.elasticity import CARTILAGE
@@ -55,7 +56,7 @@ def solve_pose(joint: models.Joint, comm: MPI.Comm, indentation_mm: float = 0.01
     t0 = time.perf_counter()
     jm = models.create_mesh(joint, comm)
     t_mesh = time.perf_counter() - t0
-    load = LoadCase(tuple(-models.layout(joint)[Body.DISTAL].axis), indentation_mm)
+    load = LoadCase(tuple(load_direction(joint)), indentation_mm)
     bring_into_contact(
         jm.mesh,
         jm.cell_tags,

@@ -14,6 +14,9 @@ import sys
 
 import pytest
 
+from runs.config import load
+from runs.simulate import config_text
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TIMEOUT_S = 180  # a hang fails the test instead of the suite
 
@@ -53,10 +56,11 @@ def simulate(args, ranks, cwd):
 
 def interrupted_run(folder, text, checkpoint_bytes):
     """A run folder as a stopped run leaves it, the checkpoint it resumes from
-    replaced by `checkpoint_bytes` (None: missing)."""
+    replaced by `checkpoint_bytes` (None: missing). Its config.toml is what the
+    run of bad.toml (beside `folder`) records."""
     run = folder / "bad"
     (run / "checkpoint").mkdir(parents=True)
-    (run / "config.toml").write_text(text)
+    (run / "config.toml").write_text(config_text(load(folder.parent / "bad.toml")))
     (run / "state.json").write_text(
         '{"completed_steps": 0, "completed_substeps": 0, '
         '"mesh": "checkpoint/step-0000.msh", "rest_approach_mm": 0.2}\n'

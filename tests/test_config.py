@@ -7,6 +7,7 @@ import tomllib
 
 import pytest
 
+import models
 from runs import config
 from runs.config import ConfigError
 
@@ -87,6 +88,13 @@ def edit(path, value):
         (("growth",), {"xi_one_at": "middle"}, "growth.xi_one_at"),
         (("loading",), {"indentation_mm": 0.0}, "loading.indentation_mm"),
         (("loading",), {"indentation_mm": 0.5}, "loading.indentation_mm"),
+        (("loading",), {"pivot": "knee"}, "loading.pivot"),
+        (("loading",), {"direction": "down"}, "loading.direction"),
+        (("loading",), {"spin": 1.0}, "loading.spin"),
+        (("growth",), {"stimulus": "tensile"}, "growth.stimulus"),
+        (("growth",), {"support_band_mm": -0.1}, "growth.support_band_mm"),
+        (("growth",), {"k_per_step": 0.0}, "growth.k_per_step"),
+        (("growth",), {"k_per_step": "11e3"}, "growth.k_per_step"),
         # Strict types: what passed a range check and broke far from it.
         (("geometry", "dim"), 2.0, "geometry.dim"),
         (("geometry", "rudiment"), {"radius_mm": True}, "geometry.rudiment.radius_mm"),
@@ -125,6 +133,33 @@ def edit(path, value):
 def test_bad_values_name_key_value_and_range(path, value, key):
     with pytest.raises(ConfigError, match=rf"^{re.escape(key)} = .* allowed "):
         config.parse(edit(path, value))
+
+
+def test_a_direction_that_cannot_press_names_the_pose():
+    """Along the proximal axis, the hinge's distal head at 90 degrees (turned about
+    the proximal centre) passes beside the proximal rudiment: stopped before any mesh."""
+    with pytest.raises(
+        ConfigError, match=r"^poses\.90: loading\.direction = 'proximal_axis'.*misses"
+    ):
+        config.parse(edit(("loading",), {"direction": "proximal_axis"}))
+    # Turned about its own head centre, it stays over the proximal head in every pose.
+    turned = config.parse(
+        edit(("loading",), {"direction": "proximal_axis", "pivot": "distal_centre"})
+    )
+    assert turned.joint.kinematics.pivot == "distal_centre"
+
+
+def test_open_readings_reach_the_run():
+    data = edit(("loading",), {"pivot": "distal_centre", "direction": "centres"})
+    data["growth"] = {"stimulus": "compressive", "support_band_mm": 0.1, "k_per_step": 0.02}
+    c = config.parse(data)
+    assert c.joint.kinematics == models.Kinematics("distal_centre", "centres", (45.0, 0.0))
+    assert c.joint_at("90").kinematics == c.joint.kinematics
+    assert (c.growth.stimulus, c.growth.support_band_mm, c.growth.k_per_step) == (
+        "compressive",
+        0.1,
+        0.02,
+    )
 
 
 def test_solver_tables_reach_the_parameters():

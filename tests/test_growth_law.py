@@ -128,3 +128,34 @@ def test_varying_fields_and_tension_node_by_node(fields):
             B = trapezoid(CD * (1 + 0.5 * rows))
             M = trapezoid(w * CD * (1 + 0.5 * rows) * abs(stress) * (1 + rows))
             assert biological_share(rates, tags, body) == pytest.approx(B / (B + M), rel=1e-12)
+
+
+def test_compressive_stimulus_ignores_tension_pose_by_pose(fields):
+    """stimulus = "compressive": min(sigma_h, 0) in each pose, then the mean: a pose
+    in tension neither promotes nor inhibits, and does not cancel another's compression."""
+    tags, cd, uniform = fields
+    poses = [uniform(s) for s in (-0.3, 0.6)]
+    for stimulus, mean in (("signed", (-0.3 + 0.6) / 2), ("compressive", -0.3 / 2)):
+        params = GrowthLawParameters(weight_per_MPa=2.0, stimulus=stimulus)
+        rates = growth_rates(cd, poses, Phase.DYNAMIC, params)
+        np.testing.assert_allclose(rates.mechanical.x.array, -2.0 * CD * mean, rtol=1e-14)
+    only_tension = growth_rates(
+        cd, [uniform(0.4)], Phase.STATIC, GrowthLawParameters(stimulus="compressive")
+    )
+    assert np.all(only_tension.mechanical.x.array == 0)
+
+
+def test_nodes_outside_the_stimulus_grow_biologically(fields):
+    """`stimulated` False: eps_m = 0 there, the law unchanged elsewhere."""
+    tags, cd, uniform = fields
+    x = cd.function_space.tabulate_dof_coordinates()
+    stimulated = x[:, 1] > 0.5
+    rates = growth_rates(cd, [uniform(-0.2)], Phase.STATIC, GrowthLawParameters(), stimulated)
+    np.testing.assert_allclose(rates.mechanical.x.array[stimulated], CD * -0.2, rtol=1e-14)
+    assert np.all(rates.mechanical.x.array[~stimulated] == 0)
+    np.testing.assert_allclose(rates.strain.x.array[~stimulated], CD, rtol=1e-14)
+
+
+def test_bad_stimulus_is_named():
+    with pytest.raises(ValueError, match="stimulus = 'tensile'.*'signed'"):
+        GrowthLawParameters(stimulus="tensile")

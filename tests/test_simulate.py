@@ -1,6 +1,7 @@
 """The growth simulation end to end on fast 2D cases: outcomes, resume, errors."""
 
 import dataclasses
+import tomllib
 
 import dolfinx
 import numpy as np
@@ -277,8 +278,8 @@ def test_a_failed_linear_solve_stops_the_run_naming_where_and_the_residual(
 
 
 def test_config_toml_records_the_solver_settings(tmp_path):
-    """The run's file as written (its [solver] tables with it), and what was overridden
-    of it afterwards as comments."""
+    """The run's file as written (its [solver] tables with it), the readings of the
+    paper it took, and what was overridden of it afterwards, as comments."""
     path = tmp_path / "recorded.toml"
     path.write_text(
         '[geometry]\nkind = "paralysis"\ndim = 2\ncapsule = false\nmesh = "coarse"\n'
@@ -288,12 +289,18 @@ def test_config_toml_records_the_solver_settings(tmp_path):
     )
     config = run_config.load(path)
     assert config.solver.linear.max_iterations == 300
-    assert simulate._config_text(config) == path.read_text()
+    recorded = simulate.config_text(config)
+    assert recorded.startswith(path.read_text())
+    # Every open reading of the paper, defaults included, as comments that load as nothing.
+    for key, value in simulate.readings(config).items():
+        if value is not None:
+            assert f"#   {key} = " in recorded
+    assert run_config.parse(tomllib.loads(recorded), path) == config
     quality = dataclasses.replace(config.solver.quality, remesh_below=0.3)
     changed = dataclasses.replace(
         config, solver=dataclasses.replace(config.solver, quality=quality)
     )
-    text = simulate._config_text(changed)
+    text = simulate.config_text(changed)
     assert text.startswith(path.read_text())
     assert "# run with the solver overridden: Solvers(" in text and "remesh_below=0.3" in text
 
@@ -365,3 +372,21 @@ def test_a_too_large_growth_increment_stops_the_run_naming_the_substeps(comm, sh
     ):
         run(config, shared_tmp_path / "bounded", comm=comm)
     assert not (shared_tmp_path / "bounded" / "checkpoint" / "step-0001.msh").exists()
+
+
+def test_support_band_leaves_out_the_nodes_near_the_ends(comm):
+    """growth.support_band_mm: in the aligned paralysis the ends are the planes
+    z = far ends of the rudiments, so a node is left out iff it is within the band
+    of its rudiment's far end along the axis (both rudiments span the ends' width)."""
+    config = _one_static_step("band")
+    jm = models.create_mesh(config.joint, comm)
+    W = dolfinx.fem.functionspace(jm.mesh, ("Lagrange", 1))
+    frames = models.layout(config.joint)
+    band = 0.3
+    stimulated = simulate.stimulated_nodes(jm, W, frames, band)
+    y = W.tabulate_dof_coordinates()[:, 1]
+    ends = [float(f.far_end[1]) for f in frames.values()]  # the proximal top, the distal bottom
+    near = (y > max(ends) - band) | (y < min(ends) + band)
+    assert np.array_equal(stimulated, ~near)
+    assert near.any() or comm.size > 1
+    assert simulate.stimulated_nodes(jm, W, frames, 0.0) is None

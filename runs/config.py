@@ -424,11 +424,7 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         reference_deg=(joint.sagittal_deg, joint.frontal_deg),
     )
     joint = joint.replace(kinematics=kinematics)
-    for phase in phases:
-        for pose_name in phase.poses:
-            p = poses[pose_name]
-            with _rekeyed(f"poses.{pose_name}: "):
-                first_touch(joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg))
+    _check_pressable(joint, phases, poses)
     return RunConfig(
         name=name,
         joint=joint,
@@ -441,6 +437,59 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         description=description,
         source=source,
     )
+
+
+READINGS = {
+    "loading.pivot": PIVOTS,
+    "loading.direction": DIRECTIONS,
+    "growth.stimulus": STIMULI,
+    "growth.support_band_mm": ">= 0",
+}
+
+
+def with_readings(config: RunConfig, readings: dict) -> RunConfig:
+    """The run with other readings of the paper's open choices, checked as a file's are.
+
+    Args:
+        config: the run.
+        readings: values by TOML key: "loading.pivot", "loading.direction",
+            "growth.stimulus", "growth.support_band_mm".
+
+    Returns:
+        The run with them; every loaded pose checked to be pressable.
+
+    Raises:
+        ConfigError: an unknown key, a value out of range, or a pose the
+            direction cannot press, named.
+    """
+    _only("readings", readings, set(READINGS))
+    kinematics = config.joint.kinematics
+    kinematics = models.Kinematics(
+        pivot=_choice("loading.pivot", readings.get("loading.pivot", kinematics.pivot), PIVOTS),
+        direction=_choice(
+            "loading.direction",
+            readings.get("loading.direction", kinematics.direction),
+            DIRECTIONS,
+        ),
+        reference_deg=kinematics.reference_deg,
+    )
+    with _rekeyed(""):
+        growth = dataclasses.replace(
+            config.growth,
+            stimulus=readings.get("growth.stimulus", config.growth.stimulus),
+            support_band_mm=readings.get("growth.support_band_mm", config.growth.support_band_mm),
+        )
+    joint = config.joint.replace(kinematics=kinematics)
+    _check_pressable(joint, config.phases, config.poses)
+    return dataclasses.replace(config, joint=joint, growth=growth)
+
+
+def _check_pressable(joint: models.Joint, phases, poses: dict) -> None:
+    for phase in phases:
+        for pose_name in phase.poses:
+            p = poses[pose_name]
+            with _rekeyed(f"poses.{pose_name}: "):
+                first_touch(joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg))
 
 
 RUNS_FOLDER = pathlib.Path(__file__).parent

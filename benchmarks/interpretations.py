@@ -1,0 +1,298 @@
+"""Which readings of the paper's open choices reproduce its findings.
+
+    env/run mpirun -n 2 python3 benchmarks/interpretations.py \
+        [--pivot proximal_centre rolling] [--direction distal_axis centres] \
+        [--stimulus signed] [--support-band-mm 0] [--out out/interpretations]
+
+Every combination of the lists (each defaults to every value of its option,
+except the stimulus, "signed", and the support band, 0) runs every 2D paper
+run at the shipped, converged defaults (docs/convergence.md) into
+OUT/<combination>/<run>/, resuming; a finished one is read back. The
+biological-only run, which no reading changes, runs once, into
+OUT/biological-2d/, and a run that a combination leaves as another left it
+(the aligned paralysis under every pivot, say) is linked to that one. A run
+whose poses a combination cannot press is not run, and the table says why
+(models.layout.first_touch).
+
+Every finished combination found under OUT goes into
+benchmarks/results/interpretations-2d.md and .json: one row per combination,
+one column per finding of the paper (runs/outcomes.py), each cell the verdict
+with its margin. interpretations-2d.png draws the final sagittal profile of
+each run of each combination against biological-only growth (its outward
+height minus biological-only's, um, along the section).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import pathlib
+
+import numpy as np
+from mpi4py import MPI
+
+import models
+from growth.law import STIMULI
+from models.layout import load_direction
+from models.parameters import DIRECTIONS, PIVOTS
+from runs import checkpoint
+from runs import config as run_config
+from runs.metrics import read_metrics
+from runs.outcomes import assess
+from runs.simulate import RunError, run
+
+BIOLOGICAL = "biological-2d"
+LOADED = (
+    "hinge-2d-share80",
+    "ball_and_socket-2d-share80",
+    "paralysis-2d-share80",
+    "paralysis-2d-minus60-share80",
+)
+KEYS = ("loading.pivot", "loading.direction", "growth.stimulus", "growth.support_band_mm")
+
+
+def combination_name(readings: dict) -> str:
+    p, d, s, b = (readings[k] for k in KEYS)
+    return f"{p}-{d}-{s}-band{b:g}"
+
+
+def finished(folder: pathlib.Path, config: run_config.RunConfig) -> bool:
+    state = checkpoint.read_state(folder / "state.json")
+    return state is not None and state["completed_steps"] == config.steps
+
+
+def run_one(config: run_config.RunConfig, folder: pathlib.Path, comm: MPI.Comm) -> list[dict]:
+    """The run's metrics: read back if finished, else run (resuming)."""
+    if finished(folder, config):
+        return read_metrics(folder / "metrics.csv")
+    return run(config, folder, resume=True, comm=comm)
+
+
+def signature(config: run_config.RunConfig) -> str:
+    """What the readings change of a run: the bodies' frames and the load direction
+    in each loaded pose, and the growth readings. Two combinations with the same
+    signature give the same run (the aligned paralysis, say, under every pivot)."""
+    poses = {}
+    for phase in config.phases:
+        for name in phase.poses:
+            joint = config.joint_at(name)
+            frames = models.layout(joint)
+            poses[name] = [
+                np.round(np.concatenate([f.apex, f.axis]), 12).tolist() for f in frames.values()
+            ] + [np.round(load_direction(joint), 12).tolist()]
+    growth = (config.growth.stimulus, config.growth.support_band_mm)
+    return json.dumps({"poses": poses, "growth": growth}, sort_keys=True)
+
+
+def same_run_elsewhere(out: pathlib.Path, name: str, config: run_config.RunConfig):
+    """A finished run of `name` under another combination with the same signature, or None."""
+    mine = signature(config)
+    for folder in sorted(out.glob(f"*/{name}")):
+        recorded = folder / "signature.json"
+        if not folder.is_symlink() and recorded.is_file() and recorded.read_text() == mine:
+            if finished(folder, config):
+                return folder
+    return None
+
+
+def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
+    """Every loaded 2D paper run under `readings`; what stopped one goes to skipped.json.
+    A run another combination has already made (the same signature) is linked, not rerun."""
+    folder = out / combination_name(readings)
+    skipped = {}
+    for name in LOADED:
+        try:
+            config = run_config.with_readings(run_config.load(name), readings)
+        except run_config.ConfigError as error:
+            skipped[name] = str(error)
+            continue
+        target = folder / name
+        twin = same_run_elsewhere(out, name, config) if not target.exists() else None
+        if twin is not None:
+            if comm.rank == 0:
+                folder.mkdir(parents=True, exist_ok=True)
+                target.symlink_to(pathlib.Path("..") / twin.parent.name / name)
+            comm.barrier()
+            continue
+        try:
+            run_one(config, target, comm)
+            if comm.rank == 0:
+                (target / "signature.json").write_text(signature(config))
+        except RunError as error:
+            skipped[name] = str(error)
+        if comm.rank == 0:
+            print(
+                f"[interpretations] {folder.name} {name}: {skipped.get(name, 'done')}", flush=True
+            )
+    if comm.rank == 0:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "readings.json").write_text(json.dumps(readings, indent=1) + "\n")
+        (folder / "skipped.json").write_text(json.dumps(skipped, indent=1) + "\n")
+
+
+# -- The table and the figure ---------------------------------------------------------------
+
+
+def finished_runs(folder: pathlib.Path) -> dict[str, list[dict]]:
+    runs = {}
+    for name in LOADED:
+        state = checkpoint.read_state(folder / name / "state.json")
+        if state is not None and state["completed_steps"] == run_config.load(name).steps:
+            runs[name] = read_metrics(folder / name / "metrics.csv")
+    return runs
+
+
+def table(out: pathlib.Path) -> list[dict]:
+    """One entry per finished combination under `out`: its readings, verdicts and skips."""
+    bio = read_metrics(out / BIOLOGICAL / "metrics.csv")
+    rows = []
+    for folder in sorted(p for p in out.iterdir() if (p / "readings.json").is_file()):
+        runs = finished_runs(folder)
+        runs[BIOLOGICAL] = bio
+        outcomes = assess(runs, 2, suffix="-share80")
+        rows.append(
+            {
+                "combination": folder.name,
+                "readings": json.loads((folder / "readings.json").read_text()),
+                "skipped": json.loads((folder / "skipped.json").read_text()),
+                "outcomes": [
+                    {
+                        "run": o.run,
+                        "statement": o.statement,
+                        "measured": o.measured,
+                        "margin": o.margin,
+                        "unit": o.unit,
+                        "holds": o.holds,
+                    }
+                    for o in outcomes
+                ],
+            }
+        )
+    return rows
+
+
+def markdown(rows: list[dict]) -> str:
+    findings = list(dict.fromkeys((o["run"], o["statement"]) for r in rows for o in r["outcomes"]))
+    header = ["combination"] + [f"{run}: {statement}" for run, statement in findings] + ["all"]
+    lines = [
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
+    for r in rows:
+        by = {(o["run"], o["statement"]): o for o in r["outcomes"]}
+        cells = []
+        for f in findings:
+            o = by.get(f)
+            if o is None:
+                cells.append("n/a" if f[0] in r["skipped"] else "-")
+            else:
+                unit = "" if o["unit"] == "1" else f" {o['unit']}"
+                cells.append(f"{'yes' if o['holds'] else '**no**'} ({o['margin']:+.3g}{unit})")
+        every = all(o["holds"] for o in r["outcomes"]) and not r["skipped"]
+        lines.append(
+            f"| {r['combination']} | " + " | ".join(cells) + f" | {'yes' if every else 'no'} |"
+        )
+    notes = [
+        f"- {r['combination']}, {name}: not run: {why}"
+        for r in rows
+        for name, why in r["skipped"].items()
+    ]
+    return (
+        "Each cell: whether the paper's finding holds, and by how much (the margin: how far "
+        "into 'holds' the numbers are; negative, how far from it), from the final step of "
+        "the 2D paper runs at the shipped defaults.\n\n"
+        + "\n".join(lines)
+        + "\n"
+        + ("\n" + "\n".join(notes) + "\n" if notes else "")
+    )
+
+
+def final_profile(folder: pathlib.Path, steps: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{body: (t_mm, h_mm)} of the sagittal profiles of a run's last step."""
+    with open(folder / "profiles" / f"step-{steps:04d}.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["plane"] == "sagittal"]
+    out = {}
+    for body in ("proximal", "distal"):
+        mine = [r for r in rows if r["body"] == body]
+        out[body] = tuple(np.array([float(r[k]) for r in mine]) for k in ("t_mm", "h_mm"))
+    return out
+
+
+def _midline_aligned(t: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The profile sorted along t, its height taken from the midline's (um)."""
+    order = np.argsort(t)
+    t, h = t[order], h[order]
+    return t, 1e3 * (h - np.interp(0.0, t, h))
+
+
+def figure(out: pathlib.Path, rows: list[dict], path: pathlib.Path) -> None:
+    """The final sagittal profiles, each against biological-only growth's (the plate,
+    which biological-only growth does not have, against its own initial profile),
+    both taken from the midline: what differs is the shape, not the length."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    bio = final_profile(out / BIOLOGICAL, run_config.load(BIOLOGICAL).steps)
+    fig, axes = plt.subplots(2, len(LOADED), figsize=(4 * len(LOADED), 6.5), squeeze=False)
+    for j, name in enumerate(LOADED):
+        for i, body in enumerate(("proximal", "distal")):
+            ax = axes[i, j]
+            plate = name.startswith("ball_and_socket") and body == "proximal"
+            for r in rows:
+                folder = out / r["combination"] / name
+                if name in r["skipped"] or not (folder / "profiles").is_dir():
+                    continue
+                t, h = _midline_aligned(*final_profile(folder, run_config.load(name).steps)[body])
+                tb, hb = _midline_aligned(*(final_profile(folder, 0) if plate else bio)[body])
+                ax.plot(t, h - np.interp(t, tb, hb), lw=1, label=r["combination"])
+            ax.axhline(0.0, color="k", lw=0.8)
+            ax.set_title(f"{name}: {body}", fontsize=9)
+            ax.set_xlabel("t (mm)")
+            reference = "initial" if plate else "biological-only"
+            ax.set_ylabel(f"height from midline - {reference} (um)", fontsize=8)
+    axes[0, 0].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--pivot", nargs="+", default=list(PIVOTS), choices=PIVOTS)
+    parser.add_argument("--direction", nargs="+", default=list(DIRECTIONS), choices=DIRECTIONS)
+    parser.add_argument("--stimulus", nargs="+", default=["signed"], choices=STIMULI)
+    parser.add_argument("--support-band-mm", nargs="+", type=float, default=[0.0])
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/interpretations"))
+    parser.add_argument(
+        "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
+    )
+    parser.add_argument(
+        "--report-only", action="store_true", help="write the table of what is under --out"
+    )
+    args = parser.parse_args(argv)
+    comm = MPI.COMM_WORLD
+    if not args.report_only:
+        bio = run_config.load(BIOLOGICAL)
+        run_one(bio, args.out / BIOLOGICAL, comm)
+        for values in itertools.product(
+            args.pivot, args.direction, args.stimulus, args.support_band_mm
+        ):
+            run_combination(dict(zip(KEYS, values)), args.out, comm)
+    if comm.rank == 0:
+        rows = table(args.out)
+        args.results.mkdir(parents=True, exist_ok=True)
+        stem = args.results / "interpretations-2d"
+        stem.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
+        stem.with_suffix(".md").write_text(markdown(rows))
+        figure(args.out, rows, stem.with_suffix(".png"))
+        print(markdown(rows), flush=True)
+
+
+if __name__ == "__main__":
+    main()

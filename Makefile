@@ -1,27 +1,39 @@
 # The two commands of the README. Both set up what is missing first.
-#   make run   the main job on 2 MPI ranks: the joint meshes and pictures,
-#              then the 3D hinge growth simulation (resumes if stopped)
+#   make run   the main job on 2 MPI ranks: the joint meshes and pictures, the 2D
+#              paper runs at the paper's biological share (resuming if stopped), their report
 #   make test  the linter (ruff, env/lint), then the test suite, serially and on 2 MPI ranks
 # Other simulations: make simulate CONFIG=paralysis-2d (a name from runs/ or a path).
+# make report: the HTML report of the runs in $(OUT): $(OUT)/index.html and
+#              $(OUT)/<run>/report.html (docs/report.md).
 # PYTEST_ARGS passes options to pytest, e.g. make test PYTEST_ARGS="-k hertz".
 
 RANKS ?= 2
 PYTEST_ARGS ?=
 OUT ?= out
-CONFIG ?= hinge-3d
+CONFIG ?= hinge-2d-share80
+# The main job: biological-only growth and the paper's joints, with a visible mechanical part.
+MAIN ?= biological-2d hinge-2d-share80 ball_and_socket-2d-share80 paralysis-2d-share80
 
-.PHONY: setup run test lint meshes simulate
+.PHONY: setup run test lint meshes main simulate report
 
 setup:
 	@env/setup
 
-run: setup meshes simulate
+run: setup meshes main report
+
+main: setup
+	for c in $(MAIN); do \
+	  env/run mpirun -n $(RANKS) python3 -m runs.simulate $$c --out $(OUT) --resume || exit 1; \
+	done
 
 simulate: setup
 	env/run mpirun -n $(RANKS) python3 -m runs.simulate $(CONFIG) --out $(OUT) --resume
 
 meshes: setup
 	env/run mpirun -n $(RANKS) python3 -m runs.mesh_gallery --out $(OUT)/meshes
+
+report: setup
+	env/run mpirun -n $(RANKS) python3 -m runs.report $(OUT)
 
 lint:
 	env/lint check .

@@ -104,7 +104,7 @@ def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
     skipped = {}
     for name in LOADED:
         try:
-            config = run_config.with_readings(run_config.load(name), readings)
+            config = run_config.with_options(run_config.load(name), readings)
         except run_config.ConfigError as error:
             skipped[name] = str(error)
             continue

@@ -439,46 +439,42 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
     )
 
 
-READINGS = {
-    "loading.pivot": PIVOTS,
-    "loading.direction": DIRECTIONS,
-    "growth.stimulus": STIMULI,
-    "growth.support_band_mm": ">= 0",
-}
+KINEMATICS_KEYS = ("loading.pivot", "loading.direction")
 
 
-def with_readings(config: RunConfig, readings: dict) -> RunConfig:
-    """The run with other readings of the paper's open choices, checked as a file's are.
+def with_options(config: RunConfig, options: dict) -> RunConfig:
+    """The run with some of its options changed, checked as a file's are.
 
     Args:
         config: the run.
-        readings: values by TOML key: "loading.pivot", "loading.direction",
-            "growth.stimulus", "growth.support_band_mm".
+        options: values by TOML key: "loading.pivot", "loading.direction", or
+            "growth.<field>" for any field of Growth (density, stimulus,
+            biological_share, ...).
 
     Returns:
-        The run with them; every loaded pose checked to be pressable.
+        The changed run; every loaded pose checked to be pressable.
 
     Raises:
         ConfigError: an unknown key, a value out of range, or a pose the
             direction cannot press, named.
     """
-    _only("readings", readings, set(READINGS))
+    growth_keys = {f"growth.{f.name}" for f in dataclasses.fields(Growth)}
+    _only("options", options, set(KINEMATICS_KEYS) | growth_keys)
     kinematics = config.joint.kinematics
     kinematics = models.Kinematics(
-        pivot=_choice("loading.pivot", readings.get("loading.pivot", kinematics.pivot), PIVOTS),
+        pivot=_choice("loading.pivot", options.get("loading.pivot", kinematics.pivot), PIVOTS),
         direction=_choice(
             "loading.direction",
-            readings.get("loading.direction", kinematics.direction),
+            options.get("loading.direction", kinematics.direction),
             DIRECTIONS,
         ),
         reference_deg=kinematics.reference_deg,
     )
+    changes = {k.removeprefix("growth."): v for k, v in options.items() if k in growth_keys}
+    if "weight_per_MPa" in changes:
+        changes.setdefault("biological_share", None)  # a weight replaces a share
     with _rekeyed(""):
-        growth = dataclasses.replace(
-            config.growth,
-            stimulus=readings.get("growth.stimulus", config.growth.stimulus),
-            support_band_mm=readings.get("growth.support_band_mm", config.growth.support_band_mm),
-        )
+        growth = dataclasses.replace(config.growth, **changes)
     joint = config.joint.replace(kinematics=kinematics)
     _check_pressable(joint, config.phases, config.poses)
     return dataclasses.replace(config, joint=joint, growth=growth)

@@ -210,16 +210,19 @@ def test_invalid_toml_is_reported(tmp_path: pathlib.Path):
 
 def test_other_readings_of_a_shipped_run_are_checked_as_a_file_is():
     hinge = config.load("hinge-2d-share80")
-    rolled = config.with_readings(
+    rolled = config.with_options(
         hinge, {"loading.pivot": "rolling", "loading.direction": "centres"}
     )
     assert rolled.joint.kinematics.reference_deg == hinge.joint.kinematics.reference_deg
     assert (rolled.joint.kinematics.pivot, rolled.growth) == ("rolling", hinge.growth)
     with pytest.raises(ConfigError, match=r"^poses\.120: loading\.direction = 'proximal_axis'"):
-        config.with_readings(
+        config.with_options(
             hinge, {"loading.pivot": "rolling", "loading.direction": "proximal_axis"}
         )
     with pytest.raises(ConfigError, match=r"^growth\.stimulus = 'both' is out of range"):
-        config.with_readings(hinge, {"growth.stimulus": "both"})
+        config.with_options(hinge, {"growth.stimulus": "both"})
     with pytest.raises(ConfigError, match=r"loading\.spin"):
-        config.with_readings(hinge, {"loading.spin": 1.0})
+        config.with_options(hinge, {"loading.spin": 1.0})
+    linear = config.with_options(hinge, {"growth.density": "linear", "growth.weight_per_MPa": 2.0})
+    assert (linear.growth.density, linear.growth.weight_per_MPa) == ("linear", 2.0)
+    assert linear.growth.biological_share is None

@@ -1,0 +1,196 @@
+"""The paper's sensitivity analyses: one option swept, the paper's statement judged.
+
+    env/run mpirun -n 2 python3 benchmarks/sensitivity.py [runs/sensitivity/paper.toml] \
+        [--out out/sensitivity] [--only density]
+
+Each [[analysis]] of the file (runs/sensitivity/paper.toml says how to write
+one) runs its runs and its biological-only reference at every value of its
+option, into OUT/<analysis>/<value>/<run>/, resuming; a finished run is read
+back. From each value's runs it takes the shape numbers of runs/outcomes.py
+(every midline depth's change from biological-only growth at the same value,
+and the hinge's posterior/anterior growth ratio less 1) and the paper's
+verdicts, and judges the analysis's statement. The table goes to
+benchmarks/results/sensitivity-2d.md and .json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import tomllib
+
+from mpi4py import MPI
+
+from runs import checkpoint
+from runs import config as run_config
+from runs.metrics import read_metrics
+from runs.outcomes import assess, outcome_numbers
+from runs.simulate import run
+
+# What a verdict must clear to count (docs/convergence.md): a depth, a ratio.
+TOLERANCE = {"um": 0.5, "1": 0.005}
+JUDGES = ("similar", "fades")
+
+
+def load_analyses(path: pathlib.Path) -> list[dict]:
+    """The analyses of a sweep file, each checked; a bad one is named."""
+    with open(path, "rb") as f:
+        data = tomllib.load(f)
+    analyses = data.get("analysis")
+    if not isinstance(analyses, list) or not analyses:
+        raise run_config.ConfigError(
+            f"{path}: analysis = {analyses!r}: allowed [[analysis]] tables"
+        )
+    for i, a in enumerate(analyses):
+        where = f"{path}: analysis[{i}]"
+        missing = {"name", "statement", "runs", "reference", "option", "values", "judge"} - set(a)
+        if missing:
+            raise run_config.ConfigError(f"{where}: missing {sorted(missing)}")
+        if a["judge"] not in JUDGES:
+            raise run_config.ConfigError(
+                f"{where}.judge = {a['judge']!r} is out of range: allowed {JUDGES}"
+            )
+        for name in [*a["runs"], a["reference"]]:
+            for value in a["values"]:
+                run_config.with_options(run_config.load(name), {a["option"]: value})
+    return analyses
+
+
+def value_name(value) -> str:
+    return str(value)
+
+
+def run_one(config: run_config.RunConfig, folder: pathlib.Path, comm: MPI.Comm) -> list[dict]:
+    state = checkpoint.read_state(folder / "state.json")
+    if state is not None and state["completed_steps"] == config.steps:
+        return read_metrics(folder / "metrics.csv")
+    return run(config, folder, resume=True, comm=comm)
+
+
+def effects(numbers: dict[str, float]) -> dict[str, tuple[float, str]]:
+    """The shape numbers a sensitivity is judged on: (value, unit) by name."""
+    out = {k: (v, "um") for k, v in numbers.items() if k.endswith("_depth_change_um")}
+    if "hinge_posterior_anterior_ratio" in numbers:
+        out["hinge_posterior_anterior_ratio_less_1"] = (
+            numbers["hinge_posterior_anterior_ratio"] - 1.0,
+            "1",
+        )
+    return out
+
+
+def sweep(analysis: dict, out: pathlib.Path, comm: MPI.Comm) -> dict:
+    """Run one analysis; its numbers, verdicts and judgement."""
+    per_value = []
+    for value in analysis["values"]:
+        folder = out / analysis["name"] / value_name(value)
+        rows = {}
+        for name in [analysis["reference"], *analysis["runs"]]:
+            config = run_config.with_options(run_config.load(name), {analysis["option"]: value})
+            rows[name] = run_one(config, folder / name, comm)
+        per_value.append(
+            {
+                "value": value,
+                "effects": effects(outcome_numbers(rows, 2)),
+                "verdicts": {
+                    f"{o.run}: {o.statement}": o.holds for o in assess(rows, 2, suffix="-share80")
+                },
+            }
+        )
+    holds, why = judge(analysis, per_value)
+    return {**analysis, "per_value": per_value, "holds": holds, "why": why}
+
+
+def judge(analysis: dict, per_value: list[dict]) -> tuple[bool, str]:
+    names = list(per_value[0]["effects"])
+    if analysis["judge"] == "similar":
+        first = per_value[0]
+        flips = [
+            f"{k} at {p['value']}"
+            for p in per_value[1:]
+            for k, v in p["verdicts"].items()
+            if v != first["verdicts"][k]
+        ]
+        moved = []
+        for k in names:
+            values = [p["effects"][k][0] for p in per_value]
+            unit = first["effects"][k][1]
+            allowed = max(TOLERANCE[unit], analysis.get("relative", 0.25) * max(map(abs, values)))
+            worst = max(abs(v - values[0]) for v in values)
+            if worst > allowed:
+                moved.append(f"{k} by {worst:.3g} (allowed {allowed:.3g})")
+        ok = not flips and not moved
+        return ok, "; ".join(
+            [f"verdicts change: {', '.join(flips)}" if flips else "every verdict the same"]
+            + ([f"moved: {', '.join(moved)}"] if moved else ["every number within its allowance"])
+        )
+    # "fades": the largest effect, in units of its tolerance, shrinks along the values.
+    size = [
+        max(abs(p["effects"][k][0]) / TOLERANCE[p["effects"][k][1]] for k in names)
+        for p in per_value
+    ]
+    shrinking = all(b <= a for a, b in zip(size, size[1:]))
+    below = size[-1] < 1.0
+    return shrinking and below, (
+        "largest effect in tolerances: "
+        + ", ".join(f"{p['value']}: {s:.3g}" for p, s in zip(per_value, size))
+        + ("" if shrinking else "; it does not shrink steadily")
+        + ("" if below else f"; still {size[-1]:.3g} tolerances at {per_value[-1]['value']}")
+    )
+
+
+def markdown(results: list[dict]) -> str:
+    lines = ["# The paper's sensitivity analyses, 2D", ""]
+    for r in results:
+        lines += [
+            f"## {r['name']}: {r['option']}",
+            "",
+            f'The paper: "{r["statement"]}". **{"Holds" if r["holds"] else "Does not hold"}**: '
+            f"{r['why']}.",
+            "",
+        ]
+        names = list(r["per_value"][0]["effects"])
+        lines.append("| number | " + " | ".join(str(p["value"]) for p in r["per_value"]) + " |")
+        lines.append("|---|" + "---|" * len(r["per_value"]))
+        for k in names:
+            unit = r["per_value"][0]["effects"][k][1]
+            cells = [f"{p['effects'][k][0]:.4g}" for p in r["per_value"]]
+            lines.append(f"| {k} ({'um' if unit == 'um' else '-'}) | " + " | ".join(cells) + " |")
+        for k in r["per_value"][0]["verdicts"]:
+            cells = ["yes" if p["verdicts"][k] else "no" for p in r["per_value"]]
+            lines.append(f"| {k} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "file",
+        nargs="?",
+        type=pathlib.Path,
+        default=pathlib.Path(run_config.RUNS_FOLDER) / "sensitivity" / "paper.toml",
+    )
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/sensitivity"))
+    parser.add_argument("--only", nargs="+", help="the analyses to run, by name")
+    parser.add_argument(
+        "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
+    )
+    args = parser.parse_args(argv)
+    comm = MPI.COMM_WORLD
+    analyses = load_analyses(args.file)
+    if args.only:
+        analyses = [a for a in analyses if a["name"] in args.only]
+    results = [sweep(a, args.out, comm) for a in analyses]
+    if comm.rank == 0:
+        args.results.mkdir(parents=True, exist_ok=True)
+        stem = args.results / "sensitivity-2d"
+        stem.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
+        stem.with_suffix(".md").write_text(markdown(results))
+        print(markdown(results), flush=True)
+
+
+if __name__ == "__main__":
+    main()

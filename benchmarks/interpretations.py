@@ -39,9 +39,10 @@ from models.layout import load_direction
 from models.parameters import DIRECTIONS, PIVOTS
 from runs import checkpoint
 from runs import config as run_config
+from runs.batch import finished, run_within_guard
 from runs.metrics import read_metrics
 from runs.outcomes import assess
-from runs.simulate import RunError, run
+from runs.simulate import RunError
 
 BIOLOGICAL = "biological-2d"
 LOADED = (
@@ -56,18 +57,6 @@ KEYS = ("loading.pivot", "loading.direction", "growth.stimulus", "growth.support
 def combination_name(readings: dict) -> str:
     p, d, s, b = (readings[k] for k in KEYS)
     return f"{p}-{d}-{s}-band{b:g}"
-
-
-def finished(folder: pathlib.Path, config: run_config.RunConfig) -> bool:
-    state = checkpoint.read_state(folder / "state.json")
-    return state is not None and state["completed_steps"] == config.steps
-
-
-def run_one(config: run_config.RunConfig, folder: pathlib.Path, comm: MPI.Comm) -> list[dict]:
-    """The run's metrics: read back if finished, else run (resuming)."""
-    if finished(folder, config):
-        return read_metrics(folder / "metrics.csv")
-    return run(config, folder, resume=True, comm=comm)
 
 
 def signature(config: run_config.RunConfig) -> str:
@@ -101,7 +90,7 @@ def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
     """Every loaded 2D paper run under `readings`; what stopped one goes to skipped.json.
     A run another combination has already made (the same signature) is linked, not rerun."""
     folder = out / combination_name(readings)
-    skipped = {}
+    skipped, notes = {}, {}
     for name in LOADED:
         try:
             config = run_config.with_options(run_config.load(name), readings)
@@ -117,9 +106,11 @@ def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
             comm.barrier()
             continue
         try:
-            run_one(config, target, comm)
+            _, substeps = run_within_guard(config, target, comm)
             if comm.rank == 0:
                 (target / "signature.json").write_text(signature(config))
+            if substeps != config.growth.substeps:
+                notes[name] = f"ran with growth.substeps = {substeps}, which the guard asked for"
         except RunError as error:
             skipped[name] = str(error)
         if comm.rank == 0:
@@ -130,6 +121,7 @@ def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "readings.json").write_text(json.dumps(readings, indent=1) + "\n")
         (folder / "skipped.json").write_text(json.dumps(skipped, indent=1) + "\n")
+        (folder / "notes.json").write_text(json.dumps(notes, indent=1) + "\n")
 
 
 # -- The table and the figure ---------------------------------------------------------------
@@ -157,6 +149,9 @@ def table(out: pathlib.Path) -> list[dict]:
                 "combination": folder.name,
                 "readings": json.loads((folder / "readings.json").read_text()),
                 "skipped": json.loads((folder / "skipped.json").read_text()),
+                "notes": json.loads((folder / "notes.json").read_text())
+                if (folder / "notes.json").is_file()
+                else {},
                 "outcomes": [
                     {
                         "run": o.run,
@@ -198,7 +193,7 @@ def markdown(rows: list[dict]) -> str:
         f"- {r['combination']}, {name}: not run: {why}"
         for r in rows
         for name, why in r["skipped"].items()
-    ]
+    ] + [f"- {r['combination']}, {name}: {note}" for r in rows for name, note in r["notes"].items()]
     return (
         "Each cell: whether the paper's finding holds, and by how much (the margin: how far "
         "into 'holds' the numbers are; negative, how far from it), from the final step of "
@@ -278,8 +273,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     if not args.report_only:
-        bio = run_config.load(BIOLOGICAL)
-        run_one(bio, args.out / BIOLOGICAL, comm)
+        run_within_guard(run_config.load(BIOLOGICAL), args.out / BIOLOGICAL, comm)
         for values in itertools.product(
             args.pivot, args.direction, args.stimulus, args.support_band_mm
         ):

@@ -22,11 +22,9 @@ import tomllib
 
 from mpi4py import MPI
 
-from runs import checkpoint
 from runs import config as run_config
-from runs.metrics import read_metrics
+from runs.batch import run_within_guard
 from runs.outcomes import assess, outcome_numbers
-from runs.simulate import run
 
 # What a verdict must clear to count (docs/convergence.md): a depth, a ratio.
 TOLERANCE = {"um": 0.5, "1": 0.005}
@@ -61,13 +59,6 @@ def value_name(value) -> str:
     return str(value)
 
 
-def run_one(config: run_config.RunConfig, folder: pathlib.Path, comm: MPI.Comm) -> list[dict]:
-    state = checkpoint.read_state(folder / "state.json")
-    if state is not None and state["completed_steps"] == config.steps:
-        return read_metrics(folder / "metrics.csv")
-    return run(config, folder, resume=True, comm=comm)
-
-
 def effects(numbers: dict[str, float]) -> dict[str, tuple[float, str]]:
     """The shape numbers a sensitivity is judged on: (value, unit) by name."""
     out = {k: (v, "um") for k, v in numbers.items() if k.endswith("_depth_change_um")}
@@ -84,13 +75,14 @@ def sweep(analysis: dict, out: pathlib.Path, comm: MPI.Comm) -> dict:
     per_value = []
     for value in analysis["values"]:
         folder = out / analysis["name"] / value_name(value)
-        rows = {}
+        rows, substeps = {}, {}
         for name in [analysis["reference"], *analysis["runs"]]:
             config = run_config.with_options(run_config.load(name), {analysis["option"]: value})
-            rows[name] = run_one(config, folder / name, comm)
+            rows[name], substeps[name] = run_within_guard(config, folder / name, comm)
         per_value.append(
             {
                 "value": value,
+                "substeps": substeps,
                 "effects": effects(outcome_numbers(rows, 2)),
                 "verdicts": {
                     f"{o.run}: {o.statement}": o.holds for o in assess(rows, 2, suffix="-share80")
@@ -159,6 +151,11 @@ def markdown(results: list[dict]) -> str:
         for k in r["per_value"][0]["verdicts"]:
             cells = ["yes" if p["verdicts"][k] else "no" for p in r["per_value"]]
             lines.append(f"| {k} | " + " | ".join(cells) + " |")
+        cells = [", ".join(str(s) for s in p["substeps"].values()) for p in r["per_value"]]
+        lines.append(
+            f"| growth.substeps of {', '.join(r['per_value'][0]['substeps'])} (the guard "
+            "raises them past the shipped) | " + " | ".join(cells) + " |"
+        )
         lines.append("")
     return "\n".join(lines)
 

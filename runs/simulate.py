@@ -71,6 +71,15 @@ class RunError(RuntimeError):
     """The run cannot go on; the message says where and why."""
 
 
+class GrowthIncrementError(RunError):
+    """A sub-step's growth-strain increment is above growth.max_strain_increment;
+    `substeps_needed` would keep it under the bound."""
+
+    def __init__(self, message: str, substeps_needed: int):
+        super().__init__(message)
+        self.substeps_needed = substeps_needed
+
+
 # What stops a run with `error: ...` and exit code 2: each is raised on every rank alike.
 NAMED_ERRORS = (ParameterError, RunError, MeshError, checkpoint.CheckpointError, WriteError)
 
@@ -369,20 +378,23 @@ def readings(config: RunConfig) -> dict:
         "growth.xi_one_at": g.xi_one_at,
         "growth.biological_share": g.biological_share,
         "growth.weight_per_MPa": None if g.biological_share is not None else g.weight_per_MPa,
+        # Not the paper's, but what a study may raise (runs/batch.py): what ran.
+        "growth.substeps": g.substeps,
     }
 
 
 def config_text(config: RunConfig) -> str:
     """What config.toml records: the file as written, what the run overrode of it,
     and, as comments, the reading of every open choice, defaults included."""
-    if not config.source:
-        return json.dumps(config.name)
-    text = config.source.read_text()
-    written = load(config.source)
-    for part in ("mesh", "growth", "solver"):
-        value = config.joint.mesh if part == "mesh" else getattr(config, part)
-        if value != (written.joint.mesh if part == "mesh" else getattr(written, part)):
-            text += f"\n# run with the {part} overridden: {value}\n"
+    if config.source:
+        text = config.source.read_text()
+        written = load(config.source)
+        for part in ("mesh", "growth", "solver"):
+            value = config.joint.mesh if part == "mesh" else getattr(config, part)
+            if value != (written.joint.mesh if part == "mesh" else getattr(written, part)):
+                text += f"\n# run with the {part} overridden: {value}\n"
+    else:
+        text = f"name = {json.dumps(config.name)}\n# built in code, not read from a file\n"
     text += "\n# The paper's open choices as this run read them (docs/model.md):\n"
     for key, value in readings(config).items():
         if value is not None:
@@ -536,10 +548,11 @@ def run(
         row["max_strain_increment"] = increment
         if increment > config.growth.max_strain_increment:
             needed = math.ceil(n * increment / config.growth.max_strain_increment)
-            raise RunError(
+            raise GrowthIncrementError(
                 f"{where}: the largest nodal growth-strain increment is {increment:.3g}, above "
                 f"growth.max_strain_increment = {config.growth.max_strain_increment}; "
-                f"growth.substeps = {needed} (now {n}) would keep it under the bound"
+                f"growth.substeps = {needed} (now {n}) would keep it under the bound",
+                needed,
             )
         for body in RUDIMENTS:
             row[f"{body.name.lower()}_biological_share"] = biological_share(

@@ -12,7 +12,7 @@ from mpi4py import MPI
 import models
 from growth.density import CUBIC, DensityParameters
 from models.tags import RUDIMENTS
-from runs import checkpoint, simulate
+from runs import batch, checkpoint, simulate
 from runs import config as run_config
 from runs.config import ConfigError
 from runs.metrics import TIMING
@@ -390,3 +390,20 @@ def test_support_band_leaves_out_the_nodes_near_the_ends(comm):
     assert np.array_equal(stimulated, ~near)
     assert near.any() or comm.size > 1
     assert simulate.stimulated_nodes(jm, W, frames, 0.0) is None
+
+
+def test_a_sweep_raises_the_substeps_the_guard_asks_for(comm, shared_tmp_path):
+    """runs.batch: the run the guard stops is made again with the sub-steps it named
+    (the stopped one kept beside), every increment then within the bound; a second
+    call reads the finished run back with those sub-steps."""
+    config = _one_static_step("guarded")
+    config = dataclasses.replace(
+        config, growth=dataclasses.replace(config.growth, max_strain_increment=0.004)
+    )
+    folder = shared_tmp_path / "guarded"
+    rows, substeps = batch.run_within_guard(config, folder, comm)
+    assert substeps >= 3 and len(rows) == 1 + substeps
+    assert max(float(r["max_strain_increment"]) for r in rows[1:]) <= 0.004
+    assert (shared_tmp_path / "guarded.stopped-substeps1" / "config.toml").is_file()
+    again, same = batch.run_within_guard(config, folder, comm)
+    assert same == substeps and again == rows

@@ -1,4 +1,4 @@
-"""Frictionless two-body contact: coupling assembly and the active-set loop.
+"""Frictionless contact of several bodies: coupling assembly and the active-set loop.
 
 Per paired slave quadrature point q the linearised gap is
 g_q(u) = g0_q + N_q . u, N_q = [phi_slave n, -phi_master n] on the dofs of
@@ -17,6 +17,15 @@ is linear:
 
 p_f is the facet's force over its whole area; the contact area sums W_f.
 
+Any number of bodies, in contact across any number of (slave, master) surface
+pairs: each pair's facets are rows of their own (pairing.concatenate), so
+each pair has its own points in the set and its own multipliers, and the set
+settles pair by pair (a soft body's pressures, thousands of times smaller
+than the rudiments', would otherwise never count). The penalty of a facet
+scales with the harmonic mean of the two bodies' moduli (pairing.pair says
+why: it follows the softer body). The bodies are held (u = 0) on any number
+of surfaces, or on rollers (one component held), and displaced on one.
+
 The active-set iterations come in two phases. First the penalty alone, with
 loose linear solves (unsettled_rtol) warm-started from each other: these only
 move the set, mostly shedding a ring of rim facets per iteration after the
@@ -24,10 +33,9 @@ first set overshoots. Once the set has settled, solves are accurate and the
 multiplier updates start. The multipliers thus never see a loose solve's
 error. The set itself follows the path: a preconditioner that moves the loose
 solves differently (another smoother; GAMG on another number of ranks) may
-settle on a neighbouring set, within active_set_tolerance (2D Hertz at 217 k
-dofs: force 1e-4 to 2.3e-4 apart with 2, 4 or 5 Chebyshev steps instead of 3;
-3D at 104 k dofs: 5e-6 apart on 1 and 2 ranks). One preconditioner, built for
-the first set, serves all of them.
+settle on a neighbouring set, within active_set_tolerance (docs/contact-solver.md
+gives the measured spread). One preconditioner, built for the first set,
+serves all of them.
 
 dolfinx has no form for the coupling, so it is added to the assembled PETSc
 matrix with global dof numbers. The union of the elastic sparsity and the
@@ -49,10 +57,13 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from models.parallel import owned, owned_tags
-from models.validation import choice, flag, number, positive, whole
+from models.validation import check, choice, flag, is_whole, number, positive, whole
 from solvers import linear, pairing
 from solvers.elasticity import Elasticity, dirichlet, displacement_space, rigid_body_modes
 from solvers.stress import HydrostaticStress
+
+# Gaps below this fraction of the load's size count as closed in the first active set.
+_TOUCHING = 1e-9
 
 
 class ActiveSetError(RuntimeError):
@@ -61,7 +72,7 @@ class ActiveSetError(RuntimeError):
 
 @dataclass(frozen=True)
 class ContactParameters:
-    penalty_factor: float = 30.0  # eps = penalty_factor * E / h_slave_facet
+    penalty_factor: float = 30.0  # eps = penalty_factor * E / h_slave_facet (pairing.pair)
     augmented_lagrangian: bool = True
     penetration_rtol: float = 2e-3  # allowed penetration / |applied displacement|
     max_active_set_iterations: int = 30
@@ -103,19 +114,23 @@ class ContactParameters:
 class ContactResult:
     u: fem.Function
     sigma_h: fem.Function
-    contact_force: np.ndarray  # force on the slave bodies from the masters, N
-    reaction: np.ndarray  # force of the support on the fixed surface, N
-    contact_area_mm2: float
+    contact_force: np.ndarray  # force on the slave bodies from the masters, summed over pairs, N
+    reaction: np.ndarray  # force of the supports on all held surfaces (fixed and rollers), N
+    contact_area_mm2: float  # of all pairs
     max_penetration_mm: float
     peak_pressure_mpa: float
-    pressure_mpa: np.ndarray  # per pair of this rank (solver.pairs), < 0 on a leaving rim facet
+    pressure_mpa: np.ndarray  # per facet row here (solver.pairs), < 0 on a leaving rim facet
     active_set_iterations: int
     krylov_iterations: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
     dofs: int = 0
-    active: np.ndarray = None  # final active set and multipliers, per pair of this rank
+    active: np.ndarray = None  # final active set and multipliers, per facet row of this rank
     multiplier: np.ndarray = None
     touch_offset_mm: float = 0.0  # rigid approach the paired points still needed (solve_past_touch)
+    pair_forces: np.ndarray = None  # (pairs, gdim): force on each pair's slave from its master, N
+    pair_areas_mm2: np.ndarray = None  # (pairs,): contact area of each pair
+    reactions: dict = field(default_factory=dict)  # {held tag: force of its support}, N
+    load_force: np.ndarray = None  # force of the loading on the loaded surface, N
 
 
 def _add_outer(A, dofs, N, scale, chunk=256):
@@ -136,8 +151,15 @@ def _add_outer(A, dofs, N, scale, chunk=256):
         )
 
 
+def _tags(key: str, tags) -> tuple[int, ...]:
+    """One tag or several, as a tuple of ints; anything else is refused naming `key`."""
+    many = tags if isinstance(tags, (tuple, list)) else (tags,)
+    check(key, tags, len(many) > 0 and all(is_whole(t) for t in many), "a tag or a tuple of tags")
+    return tuple(int(t) for t in many)
+
+
 class ContactSolver:
-    """Elastic bodies in one mesh, clamped on one surface, displaced on another,
+    """Elastic bodies in one mesh, held on some surfaces, displaced on another,
     in frictionless contact across the given (slave tag, master tag) pairs. A master
     may be a tuple of tags, projected onto as one surface (say, a cap and its shaft).
 
@@ -145,11 +167,19 @@ class ContactSolver:
         mesh, cell_tags, facet_tags: the bodies and their surfaces.
         materials: {cell tag: Material} of the bodies in the mechanics; the
             cells of other bodies are held at zero.
-        contact_pairs: [(slave tag, master tag or tags)].
-        fixed_tag: the clamped surface.
+        contact_pairs: [(slave tag, master tag or tags)], at least one; a body may
+            take part in several pairs, as slave or as master.
+        fixed_tag: the held surface (u = 0), or a tuple of them (say, the proximal
+            rudiment's far end and the capsule's outer surface).
         loaded_tag: the surface whose displacement is imposed.
         parameters: the contact algorithm's.
         linear_parameters: the Krylov solver's.
+        rollers: {surface tag: axis}: surfaces on rollers, held along one coordinate
+            axis (u[axis] = 0) and free to slide along the others (a plane of
+            symmetry, a confined side); none by default.
+
+    Every body must be held, by a support or by contacts that press on it, or its
+    linear systems are singular.
 
     Call destroy() when done: it frees the PETSc objects and the solver's options.
     """
@@ -161,17 +191,22 @@ class ContactSolver:
         facet_tags: dolfinx.mesh.MeshTags,
         materials: dict,
         contact_pairs: list,
-        fixed_tag: int,
+        fixed_tag: int | tuple[int, ...],
         loaded_tag: int,
         parameters: ContactParameters = ContactParameters(),
         linear_parameters: linear.LinearSolverParameters = linear.LinearSolverParameters(),
+        rollers: dict | None = None,
     ):
         t0 = time.perf_counter()
         self.parameters = parameters
         self.comm = mesh.comm
         self.V = displacement_space(mesh, parameters.displacement_degree)
         self.elasticity = Elasticity(self.V, cell_tags, materials)
-        self.facet_tags, self.fixed_tag, self.loaded_tag = facet_tags, fixed_tag, loaded_tag
+        self.facet_tags, self.loaded_tag = facet_tags, loaded_tag
+        self.fixed_tags = _tags("fixed_tag", fixed_tag)
+        self.rollers = dict(rollers or {})
+        self._check_surfaces(contact_pairs)
+        self._supports = self._support_conditions()
         self.u = fem.Function(self.V, name="displacement")
         self._internal_force = self.elasticity.internal_force(self.u)
         self.stress = HydrostaticStress(self.elasticity, self.u)
@@ -190,6 +225,7 @@ class ContactSolver:
                 for s, m in contact_pairs
             ]
         )
+        self.contact_pairs = list(contact_pairs)
         t1 = time.perf_counter()
         self.A = petsc.assemble_matrix(self.elasticity.a)
         self.A.assemble()
@@ -218,6 +254,39 @@ class ContactSolver:
         for obj in (self.K, self.K0, self.A, self.b, self.nullspace, *self._gap_scatter):
             obj.destroy()
         self.stress.destroy()
+
+    def _check_surfaces(self, contact_pairs):
+        """Refuse an empty list of pairs, a roller axis outside the mesh's, a surface both
+        fixed and on rollers, and a tag that marks no facet (a typo would hold nothing)."""
+        gdim = self.V.mesh.geometry.dim
+        check("contact_pairs", contact_pairs, len(contact_pairs) > 0, "at least one pair")
+        for tag, axis in self.rollers.items():
+            _tags("rollers", tag)
+            whole(f"rollers[{tag}]", axis, 0, gdim - 1)
+            check(f"rollers[{tag}]", axis, tag not in self.fixed_tags, "a tag not in fixed_tag")
+        named = [("fixed_tag", t) for t in self.fixed_tags]
+        named += [("rollers", t) for t in self.rollers] + [("loaded_tag", self.loaded_tag)]
+        for k, (s, m) in enumerate(contact_pairs):
+            named += [(f"contact_pairs[{k}]", t) for t in (*_tags("slave", s), *_tags("master", m))]
+        counts = self.comm.allreduce(
+            np.array([len(self.facet_tags.find(int(t))) for _, t in named]), op=MPI.SUM
+        )
+        for (key, tag), n in zip(named, counts):
+            check(key, int(tag), n > 0, "a tag of some facet of the mesh")
+
+    def _support_conditions(self):
+        """{tag: condition} of the held surfaces: u = 0 on the fixed ones, u[axis] = 0 on
+        rollers."""
+        fdim = self.V.mesh.topology.dim - 1
+        supports = {
+            t: dirichlet(self.V, self.facet_tags, t, np.zeros(self.V.mesh.geometry.dim))
+            for t in self.fixed_tags
+        }
+        for tag, axis in self.rollers.items():
+            sub = self.V.sub(axis)
+            dofs = fem.locate_dofs_topological(sub, fdim, self.facet_tags.find(int(tag)))
+            supports[tag] = fem.dirichletbc(PETSc.ScalarType(0.0), dofs, sub)
+        return supports
 
     def _with_coupling_pattern(self, A):
         """A copy of A whose sparsity also holds every candidate pair's coupling block."""
@@ -354,7 +423,10 @@ class ContactSolver:
         scale = float(np.linalg.norm(load_displacement_mm))
         P = self.pairs
         self._rigid_guess(load_displacement_mm, p.initial_overlap_fraction)
-        active = self.gaps() < 0
+        # Surfaces built touching (a capsule about the rudiments, a layer on a block) start in
+        # the set: their gaps are zero to round-off, of either sign, and a body held by such
+        # contacts alone would otherwise float free in the first solve.
+        active = self.gaps() < _TOUCHING * scale
         multiplier = np.zeros(len(P.penalty))
         self._rigid_guess(load_displacement_mm, 1.0)
         # The preconditioner of the first solve serves the whole solve: the active-set
@@ -395,8 +467,9 @@ class ContactSolver:
                     self.comm.allreduce(int(np.count_nonzero(x)), op=MPI.SUM)
                     for x in (flips, new_active)
                 )
+                # Per pair: a soft body's pressures would not count beside the rudiments'.
                 changed_load, load = (
-                    self.comm.allreduce(float(np.sum(x)), op=MPI.SUM)
+                    self._per_pair(np.sum(x, axis=1))
                     for x in (
                         P.weights * np.abs(point_pressure) * flips,
                         P.weights * np.maximum(point_pressure, 0.0) * active,
@@ -405,7 +478,8 @@ class ContactSolver:
                 # With multipliers a facet may also be held open; both errors count.
                 gap_error = np.abs(G[pressed]) if p.augmented_lagrangian else -G[pressed]
                 penetration = self.comm.allreduce(float(np.max(gap_error, initial=0.0)), op=MPI.MAX)
-                set_settled = changed_load <= p.active_set_tolerance * load
+                unsettled = np.flatnonzero(changed_load > p.active_set_tolerance * load)
+                set_settled = len(unsettled) == 0
                 settled = set_settled and (
                     not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale
                 )
@@ -426,11 +500,13 @@ class ContactSolver:
                     )
                 active = new_active
             else:
+                k = unsettled[0] if len(unsettled) else int(np.argmax(changed_load))
                 raise ActiveSetError(
                     f"contact active set did not settle for load case {label!r}: after iteration "
-                    f"{iteration} {changed} points changed state, carrying "
-                    f"{changed_load / max(load, 1e-300):.2%} "
-                    f"of the load, max penetration {penetration:.3e} mm "
+                    f"{iteration} {changed} points changed state; in pair {k} "
+                    f"{self.contact_pairs[k]} those carry "
+                    f"{changed_load[k] / max(load[k], 1e-300):.2%} "
+                    f"of its load, max penetration {penetration:.3e} mm "
                     f"(allowed {p.penetration_rtol * scale:.3e} mm)"
                 )
         finally:
@@ -450,7 +526,7 @@ class ContactSolver:
         )
         return result
 
-    def touch_offset(self, direction: np.ndarray) -> float:
+    def touch_offset(self, direction: np.ndarray, pairs: tuple[int, ...] | None = None) -> float:
         """How much farther the loaded body must move rigidly along `direction` before
         the gap of one of the paired slave points closes (0 if one already has).
 
@@ -458,32 +534,42 @@ class ContactSolver:
         pressing between the slave points of its facets: from there a small
         indentation would close no gap the solver sees, and the bodies would pass
         through each other. Measured from this touch instead, the indentation is
-        one the solver carries."""
+        one the solver carries.
+
+        Args:
+            direction: of the loaded body's motion.
+            pairs: the indices (in contact_pairs) of the pairs whose touch counts;
+                all by default. A capsule about the rudiments touches them already:
+                the indentation is measured from the rudiments' touch alone.
+        """
         d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
         P = self.pairs
         closing = -(P.normal @ d)  # gap closed per unit of motion, per point
         with np.errstate(divide="ignore"):
             t = np.where(closing > 0, P.gap0 / closing, np.inf)
+        if pairs is not None:
+            t = t[np.isin(P.pair, pairs)]
         first = self.comm.allreduce(float(t.min(initial=np.inf)), op=MPI.MIN)
         return max(first, 0.0) if np.isfinite(first) else 0.0
 
     def solve_past_touch(
-        self, direction: np.ndarray, indentation_mm: float, label: str = ""
+        self,
+        direction: np.ndarray,
+        indentation_mm: float,
+        label: str = "",
+        pairs: tuple[int, ...] | None = None,
     ) -> ContactResult:
         """Solve with the loaded end moved `indentation_mm` along `direction` past the
-        first touch of the paired points (touch_offset)."""
+        first touch of the paired points of `pairs` (touch_offset)."""
         d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
-        offset = self.touch_offset(d)
+        offset = self.touch_offset(d, pairs)
         result = self.solve((offset + indentation_mm) * d, label=label)
         result.touch_offset_mm = offset
         return result
 
     def _conditions(self, load_displacement_mm):
-        gdim = self.V.mesh.geometry.dim
-        return [
-            dirichlet(self.V, self.facet_tags, self.fixed_tag, np.zeros(gdim)),
-            dirichlet(self.V, self.facet_tags, self.loaded_tag, load_displacement_mm),
-        ]
+        loaded = dirichlet(self.V, self.facet_tags, self.loaded_tag, load_displacement_mm)
+        return [*self._supports.values(), loaded]
 
     def _linear_solve(self, bcs, active, multiplier):
         """One linear solve with the active set fixed: (Krylov iterations, assembly s, solve s)."""
@@ -507,27 +593,39 @@ class ContactSolver:
         self._prepare_preconditioner(bcs, active)
         return self._linear_solve(bcs, active, multiplier)
 
+    def _per_pair(self, values: np.ndarray) -> np.ndarray:
+        """Sums of per-facet-row `values` (rows, ...) over each pair's rows, on every rank."""
+        P = self.pairs
+        out = np.zeros((len(self.contact_pairs),) + values.shape[1:])
+        np.add.at(out, P.pair, values)
+        return self.comm.allreduce(out, op=MPI.SUM)
+
     def _result(self, pressure, active, contact_measure, penetration, iterations, krylov):
         """`pressure` per facet is its force over its area, acting on its points in `active`,
         whose weight is `contact_measure`."""
         P, comm = self.pairs, self.comm
         sigma_h = self.stress.project()
-        local = ((P.weights.sum(axis=1) * pressure)[:, None] * P.normal_over(active)).sum(axis=0)
-        force = comm.allreduce(local + np.zeros(self.V.mesh.geometry.dim), op=MPI.SUM)
-        area = comm.allreduce(float(contact_measure[pressure > 0].sum()), op=MPI.SUM)
+        force = P.weights.sum(axis=1) * pressure
+        pair_forces = self._per_pair(force[:, None] * P.normal_over(active))
+        pair_areas = self._per_pair(np.where(pressure > 0, contact_measure, 0.0))
         peak = comm.allreduce(float(pressure.max(initial=0.0)), op=MPI.MAX)
+        reactions, reaction, load_force = self._support_forces(force, active)
         return ContactResult(
             self.u,
             sigma_h,
-            force,
-            self.reaction(),
-            area,
+            pair_forces.sum(axis=0),
+            reaction,
+            float(pair_areas.sum()),
             penetration,
             peak,
             pressure,
             iterations,
             krylov,
             dofs=self.V.dofmap.index_map.size_global * self.V.dofmap.index_map_bs,
+            pair_forces=pair_forces,
+            pair_areas_mm2=pair_areas,
+            reactions=reactions,
+            load_force=load_force,
         )
 
     def _owned(self, bc):
@@ -536,14 +634,34 @@ class ContactSolver:
         dofs, _ = bc.dof_indices()
         return owned(dofs, self.V.dofmap.index_map, self.V.dofmap.index_map_bs)
 
-    def reaction(self) -> np.ndarray:
-        """Force of the support on the clamped surface, from the elastic internal forces."""
+    def _support_forces(self, facet_force, active):
+        """The forces of the supports and of the loading on the bodies: ({held tag: force},
+        their total, the loaded surface's). At a held dof the support balances the elastic
+        internal force less the contact force there: where a held surface meets a contact
+        surface (the rim of a clamped end inside a capsule), part of the contact goes
+        straight into the support. `facet_force` is A_f p_f per facet row."""
         r = petsc.assemble_vector(self._internal_force)
         r.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        bc = dirichlet(self.V, self.facet_tags, self.fixed_tag, np.zeros(self.V.mesh.geometry.dim))
-        dofs = self._owned(bc)
-        bs = self.V.dofmap.index_map_bs
-        values = r.getArray(readonly=True)[dofs]
+        contact = r.duplicate()
+        contact.set(0.0)
+        _, _, N = self.pairs.restricted(active)
+        values = facet_force[:, None] * N
+        contact.setValues(self.pairs.dofs.ravel(), values.ravel(), addv=PETSc.InsertMode.ADD)
+        contact.assemble()
+        net = r.getArray(readonly=True) - contact.getArray(readonly=True)
         r.destroy()
-        local = np.array([values[dofs % bs == k].sum() for k in range(bs)])
-        return self.comm.allreduce(local, op=MPI.SUM)
+        contact.destroy()
+        bs = self.V.dofmap.index_map_bs
+
+        def total(dofs):
+            local = np.bincount(dofs % bs, weights=net[dofs], minlength=bs)
+            return self.comm.allreduce(local, op=MPI.SUM)
+
+        held = {tag: self._owned(bc) for tag, bc in self._supports.items()}
+        loaded = dirichlet(self.V, self.facet_tags, self.loaded_tag, np.zeros(bs))
+        all_held = np.unique(np.concatenate([np.zeros(0, np.int32), *held.values()]))
+        return (
+            {tag: total(dofs) for tag, dofs in held.items()},
+            total(all_held),
+            total(self._owned(loaded)),
+        )

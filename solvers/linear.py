@@ -26,6 +26,16 @@ from models.validation import check, choice, is_number, number, whole
 
 METHODS = ("auto", "pmg", "gamg", "mumps", "naive_gamg")
 
+# Chebyshev smooths the spectrum of D^-1 A below its estimated largest eigenvalue (times
+# 1.1) and amplifies what lies above. PETSc estimates it by 10 GMRES iterations from a
+# random vector. Where a soft body is pressed between penalties, the largest eigenvalues
+# sit on its few surface rows; GMRES missed them by more than the 10 % margin and the
+# preconditioner turned indefinite (CG stopped with DIVERGED_INDEFINITE_PC). CG, the
+# Lanczos process of a symmetric operator, estimates them from below and closer, and 20
+# iterations held at far larger contrasts than 10 (docs/contact-solver.md, the capsule).
+# Once per preconditioner set-up, it is cheap.
+_ESTEIG = {"mg_levels_esteig_ksp_type": "cg", "mg_levels_esteig_ksp_max_it": 20}
+
 _DEFAULTS = {
     # Two-level p-multigrid: the quadratic displacement smoothed by Chebyshev/Jacobi, the
     # linear one (the Galerkin product P^T A P, so that it holds the contact coupling)
@@ -42,6 +52,7 @@ _DEFAULTS = {
         "mg_levels_ksp_type": "chebyshev",
         "mg_levels_pc_type": "jacobi",
         "mg_levels_ksp_max_it": 3,
+        **_ESTEIG,
         "mg_coarse_ksp_type": "preonly",
         # Every rank factorises the whole linear level: MUMPS's parallel factorisation
         # is not reproducible (2D benchmark on 2 ranks, run to run: 30 or 33 Krylov
@@ -63,6 +74,7 @@ _DEFAULTS = {
         "mg_levels_ksp_type": "chebyshev",
         "mg_levels_pc_type": "jacobi",
         "mg_levels_ksp_max_it": 3,
+        **_ESTEIG,
     },
     "naive_gamg": {"ksp_type": "cg", "pc_type": "gamg"},
     "mumps": {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},

@@ -235,6 +235,7 @@ class Pairs:
     penalty: np.ndarray  # (n,) penalty parameter, MPa/mm
     dofs: np.ndarray  # (n, m) global scalar dof numbers
     coeffs: np.ndarray  # (n, q, m) entries of the gap operator per point
+    pair: np.ndarray  # (n,) which surface pair the facet belongs to (its place in concatenate)
 
     def gaps(self, u_at_dofs: np.ndarray) -> np.ndarray:
         """Point gaps (n, q) for the displacement values at `dofs` (n, m)."""
@@ -290,7 +291,8 @@ def pair(
         young: DG0 Young's modulus of the bodies (the penalty scales with it).
         quadrature_degree: of the slave facets' points.
         search_radius_mm: farther slave facets never pair.
-        penalty_factor: eps = penalty_factor * E / h.
+        penalty_factor: eps = penalty_factor * E / h, E the harmonic mean of the
+            slave's and the master's moduli, h the slave facet's size.
     """
     mesh, comm = V.mesh, V.mesh.comm
     slave = surface(V, facet_tags, slave_tag, young)
@@ -318,6 +320,7 @@ def pair(
             np.zeros(0),
             np.zeros((0, 0), dtype=PETSc.IntType),
             np.zeros((0, n_q, 0)),
+            np.zeros(0, np.int64),
         )
     xm = np.einsum("pv,pvd->pd", bary, master.vertices[mf])
     normal = np.einsum("pv,pvd->pd", bary, master.vertex_normals()[mf])
@@ -363,11 +366,22 @@ def pair(
     _, measure = slave.normals()
     h = measure[facet] ** (1.0 / fdim)
     ys, ym = slave.young[facet], master.young[mf[::n_q]] if n_q else np.zeros(0)
-    # Harmonic mean: a stiff body pressing on a soft one is limited by the soft one.
+    # The harmonic mean of the moduli follows the softer body (twice its modulus at a large
+    # contrast): the penalty is a spring in series with both bodies, whose stiffness near
+    # the interface is about E / h each, so the softer one sets what the penalty must
+    # exceed. The stiffer modulus would make the soft body's surface rows the penalty's
+    # alone, many times worse conditioned (docs/contact-solver.md, the capsule).
     penalty = penalty_factor * 2 * ys * ym / (ys + ym) / h
     centre = slave.vertices[facet].mean(axis=1)
     return Pairs(
-        w_facet, centre, gap0.reshape(n_f, n_q), normal.reshape(n_f, n_q, -1), penalty, dofs, coeffs
+        w_facet,
+        centre,
+        gap0.reshape(n_f, n_q),
+        normal.reshape(n_f, n_q, -1),
+        penalty,
+        dofs,
+        coeffs,
+        np.zeros(n_f, np.int64),
     )
 
 
@@ -391,12 +405,16 @@ def _merge(dofs):
 
 
 def concatenate(pairs: list[Pairs]) -> Pairs:
-    """Pairs of several surface pairs (same quadrature) as one, rows padded to the widest."""
+    """Pairs of several surface pairs (same quadrature) as one, rows padded to the widest;
+    each row keeps its place in `pairs` as `pair`. Every row is a constraint of its own,
+    so each surface pair keeps its own active points and multipliers."""
     width = max(p.dofs.shape[1] for p in pairs)
 
-    def pad(p, k):
+    def pad(index, p, k):
         a = getattr(p, k)
         extra = width - p.dofs.shape[1]
+        if k == "pair":
+            return np.full(len(a), index, np.int64)
         if k == "dofs":
             return np.hstack(
                 [a, np.repeat(a[:, :1], extra, axis=1) if len(a) else np.zeros((0, extra), a.dtype)]
@@ -406,5 +424,8 @@ def concatenate(pairs: list[Pairs]) -> Pairs:
         return a
 
     return Pairs(
-        **{k: np.concatenate([pad(p, k) for p in pairs]) for k in Pairs.__dataclass_fields__}
+        **{
+            k: np.concatenate([pad(i, p, k) for i, p in enumerate(pairs)])
+            for k in Pairs.__dataclass_fields__
+        }
     )

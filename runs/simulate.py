@@ -29,6 +29,7 @@ import dataclasses
 import json
 import math
 import pathlib
+import subprocess
 import sys
 import time
 import traceback
@@ -334,14 +335,39 @@ def shape_columns(jm: models.JointMesh, frames0: dict, radius0: float) -> tuple[
     return row, profile_rows
 
 
+def code_version() -> str:
+    """The checkout's commit, with "+changes" when its tracked files differ from it;
+    "unknown" outside a git checkout."""
+    here = pathlib.Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "--short=12", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=30,
+        ).stdout.strip()
+        changed = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=30,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("+changes" if changed else "")
+
+
 def versions() -> dict:
-    """The versions of the stack the run used, and its number of ranks."""
+    """The versions of the code and the stack the run used, and its number of ranks."""
     import basix
     import gmsh
     import petsc4py
     import ufl
 
     return {
+        "code": code_version(),
         "dolfinx": dolfinx.__version__,
         "basix": basix.__version__,
         "ufl": ufl.__version__,

@@ -112,10 +112,9 @@ class MeshSize:
     within `contact_margin` zone radii and grows back to `size_mm` by
     `contact_grading` mm of element size per mm of distance.
 
-    The default is the resolution at which the 2D paper runs' outcomes settle
-    (docs/convergence.md): their contact zones, 0.07-0.1 mm across, need 16
-    facets; at 0.0625 mm and 8 facets the hinge's distal midline depth still
-    moves by 0.8 um, three times its change from biological-only growth.
+    The default is the resolution at which the 2D paper runs' midline depths
+    and verdicts settle: a contact zone is far narrower than an element of a
+    mesh that is not refined there (docs/convergence.md has the study).
     """
 
     size_mm: float = 0.03125

@@ -153,18 +153,15 @@ class Growth:
     substeps: each of the paper's growth steps is split into this many
     sub-steps of growth time 1/substeps; each re-solves its poses, recomputes
     the rates, grows, warps and realigns (1: the paper's steps as they are).
-    The default, 4, is where the 2D paper runs' outcomes stop moving with the
-    sub-step: from 4 to 8 every midline depth moves by less than 0.1 um and the
-    hinge's depth change, curvature change and growth ratio by less than 2 %;
-    from 2 to 4 its distal depth change moves by 1 um (docs/convergence.md).
+    The default, 4, is where the 2D paper runs' midline depths and verdicts
+    stop moving with the sub-step (docs/convergence.md).
     max_strain_increment: a sub-step whose largest nodal growth-strain
     increment |eps_g| exceeds this stops the run, naming the substeps that
     would keep it under: the growth is applied as a small-strain eigenstrain,
     linear in eps_g, with the rates frozen over the sub-step, so an increment
-    of order 1 (a 3D run at a share of 0.8 in whole steps: 1.4) gives a shape
-    that depends on how the step was cut. The default, 0.1, lets through the
-    converged 2D runs (0.02-0.06 at 4 sub-steps, on every mesh level) and
-    stops the hinge in whole steps (0.18 at 0.0625 mm and 8 facets).
+    of order 1 gives a shape that depends on how the step was cut. The
+    default, 0.1, lets the converged 2D runs through and stops those cut too
+    coarsely (docs/convergence.md).
     stimulus: which sigma_h drives eps_m, the paper's "sh is the compressive
     hydrostatic stress": "signed" (tension inverts the effect) or "compressive"
     (min(sigma_h, 0): tension neither promotes nor inhibits).

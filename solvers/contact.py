@@ -323,8 +323,7 @@ class ContactSolver:
         GAMG first aggregates the operator without the coupling, once per solver (or per
         fresh start); each set-up then only forms the coarse operators, which hold it.
         Where every rank owns one body, aggregates cannot cross the interface, so the
-        extra set-up is skipped. (On 2 ranks, where the slabs cut both bodies, it saved
-        13 % of the Krylov iterations of the hinge poses and cost about as much.)"""
+        extra set-up is skipped (docs/contact-solver.md says what it saves)."""
         if self._aggregate_apart and not self._prolongators_kept:
             self._assemble(np.zeros_like(active), np.zeros(len(self.pairs.penalty)))
             self._apply_dirichlet(bcs)

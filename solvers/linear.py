@@ -39,10 +39,10 @@ _ESTEIG = {"mg_levels_esteig_ksp_type": "cg", "mg_levels_esteig_ksp_max_it": 20}
 _DEFAULTS = {
     # Two-level p-multigrid: the quadratic displacement smoothed by Chebyshev/Jacobi, the
     # linear one (the Galerkin product P^T A P, so that it holds the contact coupling)
-    # factorised. In 2D at nu = 0.49, smoothed aggregation on P2 needs 1.6x the iterations
-    # on a 4x finer mesh; with the exact linear level the count is flat and the solve 4x
-    # faster. In 3D the factorisation costs more than it saves (5.6 s of a 9.6 s elastic
-    # solve at 104 k dofs), so "auto" takes GAMG there. Where the linear level is too
+    # factorised. In 2D at nu = 0.49 smoothed aggregation on P2 needs more iterations as
+    # the mesh is refined; with the exact linear level the count is flat. In 3D the
+    # factorisation costs more than it saves, so "auto" takes GAMG there
+    # (docs/contact-solver.md has the measurements). Where the linear level is too
     # large to factorise, -<prefix>mg_coarse_pc_type gamg works, though without the
     # rotations in its near-nullspace (the Galerkin coarse matrix exists only at set-up).
     "pmg": {
@@ -55,8 +55,8 @@ _DEFAULTS = {
         **_ESTEIG,
         "mg_coarse_ksp_type": "preonly",
         # Every rank factorises the whole linear level: MUMPS's parallel factorisation
-        # is not reproducible (2D benchmark on 2 ranks, run to run: 30 or 33 Krylov
-        # iterations, force 4e-8 apart), the replicated one is, for 17 % more time.
+        # is not reproducible run to run (its Krylov counts and forces differ), the
+        # replicated one is, for a little more time (docs/contact-solver.md).
         "mg_coarse_pc_type": "redundant",
         "mg_coarse_redundant_pc_type": "cholesky",
         "mg_coarse_redundant_pc_factor_mat_solver_type": "mumps",

@@ -309,3 +309,43 @@ def test_the_ball_readings_in_closed_form(pivot, plate_x):
         touch = first_touch(joint("ball_and_socket", angle, pivot, "proximal_axis"))
         assert touch.point[0] == pytest.approx(plate_x(angle), abs=1e-9)
         assert touch.load_angle_deg == pytest.approx(0.0, abs=1e-9)
+
+
+def joint_3d(kind, sagittal, frontal, pivot, rule):
+    return models.Joint(
+        kind=kind,
+        dim=3,
+        sagittal_deg=sagittal,
+        frontal_deg=frontal,
+        capsule=None,
+        kinematics=models.Kinematics(pivot, rule, (POSES[kind][0], 0.0)),
+    )
+
+
+@pytest.mark.parametrize("pivot, rule", list(itertools.product(PIVOTS, DIRECTIONS)))
+def test_3d_is_the_2d_section_and_the_frontal_plane_its_turn(pivot, rule):
+    """In 3D, a sagittal pose is the 2D one in the x-z plane (the same head centre,
+    load and touch), and the ball's frontal pose is its sagittal pose turned by 90
+    degrees about the proximal axis (the shaft leaning to +y instead of -x)."""
+    for kind, (_, angles) in POSES.items():
+        for angle in angles:
+            flat = joint(kind, angle, pivot, rule)
+            solid = joint_3d(kind, angle, 0.0, pivot, rule)
+            f2, f3 = layout(flat)[Body.DISTAL], layout(solid)[Body.DISTAL]
+            assert np.allclose(f3.apex[[0, 2]], f2.apex, atol=1e-12) and f3.apex[1] == 0
+            assert np.allclose(load_direction(solid)[[0, 2]], load_direction(flat), atol=1e-12)
+            try:
+                t2 = first_touch(flat)
+            except models.ParameterError:
+                with pytest.raises(models.ParameterError):
+                    first_touch(solid)
+                continue
+            t3 = first_touch(solid)
+            assert np.allclose(t3.point[[0, 2]], t2.point, atol=1e-9)
+            assert t3.load_angle_deg == pytest.approx(t2.load_angle_deg, abs=1e-9)
+            if kind != "ball_and_socket":
+                continue
+            turned = first_touch(joint_3d(kind, 0.0, angle, pivot, rule))
+            x, _, z = t3.point
+            assert np.allclose(turned.point, [0.0, -x, z], atol=1e-9)
+            assert turned.load_angle_deg == pytest.approx(t3.load_angle_deg, abs=1e-9)

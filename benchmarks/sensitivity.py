@@ -132,10 +132,10 @@ def judge(analysis: dict, per_value: list[dict]) -> tuple[bool, str]:
 
 
 def markdown(results: list[dict]) -> str:
-    lines = ["# The paper's sensitivity analyses, 2D", ""]
+    lines = []
     for r in results:
         lines += [
-            f"## {r['name']}: {r['option']}",
+            f"## {r['name']}: `{r['option']}` (2D)",
             "",
             f'The paper: "{r["statement"]}". **{"Holds" if r["holds"] else "Does not hold"}**: '
             f"{r['why']}.",

@@ -98,7 +98,9 @@ def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
             skipped[name] = str(error)
             continue
         target = folder / name
+        # Decided on one rank: another would see the link rank 0 has just made.
         twin = same_run_elsewhere(out, name, config) if not target.exists() else None
+        twin = comm.bcast(twin if comm.rank == 0 else None, root=0)
         if twin is not None:
             if comm.rank == 0:
                 folder.mkdir(parents=True, exist_ok=True)

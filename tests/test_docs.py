@@ -18,13 +18,13 @@ def test_the_result_tables_are_the_benchmarks_files():
 
 
 def test_a_results_block_without_its_file_is_named(tmp_path):
-    text = "a\n<!-- results: nothing.md -->\nold\n<!-- /results -->\n"
-    with pytest.raises(FileNotFoundError, match="'nothing.md'"):
+    text = "a\n<!-- results: nothing.txt -->\nold\n<!-- /results -->\n"
+    with pytest.raises(FileNotFoundError, match="'nothing.txt'"):
         docs.filled(text, tmp_path)
-    (tmp_path / "nothing.md").write_text("| new |")
+    (tmp_path / "nothing.txt").write_text("| new |")
     assert (
         docs.filled(text, tmp_path)
-        == "a\n<!-- results: nothing.md -->\n| new |\n<!-- /results -->\n"
+        == "a\n<!-- results: nothing.txt -->\n| new |\n<!-- /results -->\n"
     )
 
 

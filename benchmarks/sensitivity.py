@@ -10,7 +10,8 @@ back. From each value's runs it takes the shape numbers of runs/outcomes.py
 (every midline depth's change from biological-only growth at the same value,
 and the hinge's posterior/anterior growth ratio less 1) and the paper's
 verdicts, and judges the analysis's statement. The table goes to
-benchmarks/results/sensitivity-2d.md and .json.
+benchmarks/results/sensitivity-2d.md and .json, and each analysis's alone
+to sensitivity-2d-<name>.md.
 """
 
 from __future__ import annotations
@@ -84,6 +85,7 @@ def sweep(analysis: dict, out: pathlib.Path, comm: MPI.Comm) -> dict:
                 "value": value,
                 "substeps": substeps,
                 "effects": effects(outcome_numbers(rows, 2)),
+                "numbers": outcome_numbers(rows, 2),
                 "verdicts": {
                     f"{o.run}: {o.statement}": o.holds for o in assess(rows, 2, suffix="-share80")
                 },
@@ -157,6 +159,20 @@ def markdown(results: list[dict]) -> str:
             "raises them past the shipped) | " + " | ".join(cells) + " |"
         )
         lines.append("")
+        if r.get("every_number"):
+            lines += [
+                "Every outcome number (runs/outcomes.py: depths in um, forces of the last "
+                "step in mN, sigma_h near the contact on the first step in kPa):",
+                "",
+                "| number | " + " | ".join(str(p["value"]) for p in r["per_value"]) + " |",
+                "|---|" + "---|" * len(r["per_value"]),
+            ]
+            keys = dict.fromkeys(k for p in r["per_value"] for k in p["numbers"])
+            for k in keys:
+                cells = [p["numbers"].get(k) for p in r["per_value"]]
+                text = ["-" if c is None else f"{c:.4g}" for c in cells]
+                lines.append(f"| {k} | " + " | ".join(text) + " |")
+            lines.append("")
     return "\n".join(lines)
 
 
@@ -186,6 +202,8 @@ def main(argv=None) -> None:
         stem = args.results / "sensitivity-2d"
         stem.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
         stem.with_suffix(".md").write_text(markdown(results))
+        for r in results:  # one page's worth each, for the docs that discuss one analysis
+            (args.results / f"sensitivity-2d-{r['name']}.md").write_text(markdown([r]))
         print(markdown(results), flush=True)
 
 

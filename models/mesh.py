@@ -75,6 +75,40 @@ def gather_tagged_nodes(
     return {int(v): ids[values == v] for v in np.unique(values)}, coords
 
 
+def _gmsh_type(dim: int) -> int:
+    return {1: 1, 2: 2, 3: 4}[dim]  # line, triangle, tetrahedron
+
+
+def add_gathered(
+    cells: dict[int, np.ndarray],
+    facets: dict[int, np.ndarray],
+    ids: np.ndarray,
+    x: np.ndarray,
+    dim: int,
+) -> None:
+    """Add a mesh as discrete entities and physical groups to the current Gmsh model.
+
+    Args:
+        cells: {cell tag: node ids (cells, dim + 1)}.
+        facets: {facet tag: node ids (facets, dim)}.
+        ids: the node ids (Gmsh's node tags less one).
+        x: their coordinates (len(ids), 3).
+        dim: the cells' dimension.
+    """
+    first = None
+    for body, nodes in cells.items():
+        e = gmsh.model.addDiscreteEntity(dim)
+        if first is None:
+            gmsh.model.mesh.addNodes(dim, e, np.asarray(ids) + 1, np.asarray(x).ravel())
+            first = e
+        gmsh.model.mesh.addElementsByType(e, _gmsh_type(dim), [], (nodes + 1).ravel())
+        gmsh.model.addPhysicalGroup(dim, [e], tag=int(body))
+    for surface, nodes in facets.items():
+        e = gmsh.model.addDiscreteEntity(dim - 1)
+        gmsh.model.mesh.addElementsByType(e, _gmsh_type(dim - 1), [], (nodes + 1).ravel())
+        gmsh.model.addPhysicalGroup(dim - 1, [e], tag=int(surface))
+
+
 def _slab_partitioner(dim: int):
     """Split every body into equal slabs along x, one per rank.
 

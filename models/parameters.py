@@ -84,10 +84,14 @@ class Plate:
 class Capsule:
     """The synovial capsule: a sphere of `diameter_mm` about the joint centre,
     cut by the planes z = +-`truncation_mm` (fewer elements), with the
-    rudiments removed from it. Its size and shape never change."""
+    rudiments removed from it. Its size and shape never change. In each pose
+    the joint cavity, the capsule within `cavity_mm` of the rudiments' touch
+    point, holds no capsule (models/capsule.py): there the rudiments touch
+    each other directly."""
 
     diameter_mm: float = 10.0
     truncation_mm: float = 4.0
+    cavity_mm: float = 0.5
 
     def __post_init__(self):
         positive("capsule.diameter_mm", self.diameter_mm)
@@ -98,6 +102,15 @@ class Capsule:
             self.diameter_mm / 2,
             low_open=True,
             allowed=f"(0, capsule.diameter_mm / 2 = {self.diameter_mm / 2}]",
+        )
+        number(
+            "capsule.cavity_mm",
+            self.cavity_mm,
+            0.0,
+            self.truncation_mm,
+            low_open=True,
+            high_open=True,
+            allowed=f"(0, capsule.truncation_mm = {self.truncation_mm})",
         )
 
 

@@ -16,7 +16,7 @@ import gmsh
 import numpy as np
 from mpi4py import MPI
 
-from models.mesh import JointMesh, distribute, gather_tagged_nodes, gmsh_session
+from models.mesh import JointMesh, add_gathered, distribute, gather_tagged_nodes, gmsh_session
 from models.parallel import on_rank
 from models.parameters import Joint
 from runs.atomic import replace_atomically, write_text_atomically
@@ -24,10 +24,6 @@ from runs.atomic import replace_atomically, write_text_atomically
 
 class CheckpointError(RuntimeError):
     """A checkpoint or state file that is missing or cannot be read; raised on every rank."""
-
-
-def _gmsh_type(dim: int) -> int:
-    return {1: 1, 2: 2, 3: 4}[dim]  # line, triangle, tetrahedron
 
 
 def save(jm: JointMesh, path: pathlib.Path, rank: int = 0) -> None:
@@ -47,17 +43,8 @@ def save(jm: JointMesh, path: pathlib.Path, rank: int = 0) -> None:
 
     def write(tmp: pathlib.Path):
         (cells, coords), (facets, _) = gathered
-        for body, nodes in cells.items():
-            e = gmsh.model.addDiscreteEntity(tdim)
-            mine = np.unique(nodes)
-            x = np.array([coords[i] for i in mine.tolist()])
-            gmsh.model.mesh.addNodes(tdim, e, mine + 1, x.ravel())
-            gmsh.model.mesh.addElementsByType(e, _gmsh_type(tdim), [], (nodes + 1).ravel())
-            gmsh.model.addPhysicalGroup(tdim, [e], tag=body)
-        for surface, nodes in facets.items():
-            e = gmsh.model.addDiscreteEntity(tdim - 1)
-            gmsh.model.mesh.addElementsByType(e, _gmsh_type(tdim - 1), [], (nodes + 1).ravel())
-            gmsh.model.addPhysicalGroup(tdim - 1, [e], tag=surface)
+        ids = np.array(sorted(coords))
+        add_gathered(cells, facets, ids, np.array([coords[i] for i in ids.tolist()]), tdim)
         gmsh.option.setNumber("Mesh.Binary", 1)
         gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
         gmsh.write(str(tmp))

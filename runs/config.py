@@ -9,7 +9,8 @@ new code. Every error names the key, its value and the allowed range.
     [geometry]              # models.Joint, at the starting pose
     kind = "hinge"
     dim = 3
-    capsule = true          # or false, or { diameter_mm = 10.0, truncation_mm = 4.0 }
+    capsule = true          # or false, or { diameter_mm = 10.0, truncation_mm = 4.0,
+                            #   cavity_mm = 0.5 }: meshed about the rudiments per pose
     mesh = "default"        # a level (coarse, default, fine), or
                             # { size_mm = 0.05, contact_facets = 8 }
     start_pose = "45"
@@ -444,7 +445,8 @@ def with_options(config: RunConfig, options: dict) -> RunConfig:
 
     Args:
         config: the run.
-        options: values by TOML key: "loading.pivot", "loading.direction", or
+        options: values by TOML key: "loading.pivot", "loading.direction",
+            "geometry.capsule" (true, false or a table, as in a file), or
             "growth.<field>" for any field of Growth (density, stimulus,
             biological_share, ...).
 
@@ -456,7 +458,7 @@ def with_options(config: RunConfig, options: dict) -> RunConfig:
             direction cannot press, named.
     """
     growth_keys = {f"growth.{f.name}" for f in dataclasses.fields(Growth)}
-    _only("options", options, set(KINEMATICS_KEYS) | growth_keys)
+    _only("options", options, set(KINEMATICS_KEYS) | growth_keys | {"geometry.capsule"})
     kinematics = config.joint.kinematics
     kinematics = models.Kinematics(
         pivot=_choice("loading.pivot", options.get("loading.pivot", kinematics.pivot), PIVOTS),
@@ -473,6 +475,8 @@ def with_options(config: RunConfig, options: dict) -> RunConfig:
     with _rekeyed(""):
         growth = dataclasses.replace(config.growth, **changes)
     joint = config.joint.replace(kinematics=kinematics)
+    if "geometry.capsule" in options:
+        joint = joint.replace(capsule=_capsule(options["geometry.capsule"]))
     _check_pressable(joint, config.phases, config.poses)
     return dataclasses.replace(config, joint=joint, growth=growth)
 
@@ -482,7 +486,9 @@ def _check_pressable(joint: models.Joint, phases, poses: dict) -> None:
         for pose_name in phase.poses:
             p = poses[pose_name]
             with _rekeyed(f"poses.{pose_name}: "):
-                first_touch(joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg))
+                posed = joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg)
+                first_touch(posed)
+                check_contained(posed)
 
 
 RUNS_FOLDER = pathlib.Path(__file__).parent

@@ -30,6 +30,8 @@ def columns(config: RunConfig) -> list[str]:
             f"pose_{p}_active_set_iterations",
             f"pose_{p}_krylov_iterations",
         ]
+        if config.joint.capsule is not None:
+            cols.append(f"pose_{p}_capsule_force_mN")
     for b in RUDIMENTS:
         n = b.name.lower()
         cols += [

@@ -152,7 +152,7 @@ def _poses(rows: list[dict]) -> list[str]:
     return [
         k[len("pose_") : -len("_force_mN")]
         for k in rows[0]
-        if k.startswith("pose_") and k.endswith("_force_mN")
+        if k.startswith("pose_") and k.endswith("_force_mN") and not k.endswith("_capsule_force_mN")
     ]
 
 
@@ -171,8 +171,9 @@ def outcome_numbers(
     midline depths (and their change from biological-only growth), the change
     of midline curvature from biological-only growth, the posterior/anterior
     growth ratio of the hinge's proximal epiphysis, and per pose the force of
-    the last step (mN) and sigma_h near the contact on the pose's first step
-    (kPa, negative in compression). What the convergence study follows."""
+    the last step (mN; the capsule's too, with a capsule) and sigma_h near the
+    contact on the pose's first step (kPa, negative in compression). What the
+    convergence study follows."""
     kinds = _kinds(dim, suffix)
     bio = runs.get(f"biological-{dim}d")
     planes = ["", "_frontal"] if dim == 3 else [""]
@@ -202,6 +203,10 @@ def outcome_numbers(
             ) / growth_ratio(rows, "proximal_anterior_mm3")
         for pose in _poses(rows):
             out[f"{kind}_force_{pose}_mN"] = _last(rows, f"pose_{pose}_force_mN")
+            if f"pose_{pose}_capsule_force_mN" in rows[0]:
+                out[f"{kind}_capsule_force_{pose}_mN"] = _last(
+                    rows, f"pose_{pose}_capsule_force_mN"
+                )
             peak = _first(rows, f"pose_{pose}_peak_contact_MPa")
             if peak is not None:
                 out[f"{kind}_sigma_contact_{pose}_kPa"] = -1e3 * peak

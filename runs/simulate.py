@@ -53,16 +53,17 @@ from growth.law import (
 from growth.realign import approach_distance, realign
 from growth.warp import mean_ratio, orientation, warp
 from models import Body, MeshError, ParameterError, Surface
+from models.capsule import capsule_about, rudiment_values
 from models.layout import load_direction, pose_motion
 from models.parallel import on_rank
 from models.rigid import body_nodes, move, surface_vertices
-from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS
+from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS, SURFACES_OF
 from runs import checkpoint, report
 from runs.atomic import WriteError, replace_atomically, write_text_atomically
-from runs.config import ConfigError, RunConfig, load
+from runs.config import RunConfig, load
 from runs.metrics import columns, read_metrics, write_metrics, write_profiles
 from runs.morphometrics import far_end_centre, rudiment_shape
-from runs.zones import initial_mesh, remesh_run
+from runs.zones import initial_mesh, remesh_run, rudiments_only
 from solvers.contact import ActiveSetError, ContactSolver
 from solvers.linear import KrylovError
 from solvers.loading import bring_into_contact
@@ -100,7 +101,18 @@ class Pose:
     contact_area_mm2: float
     active_set_iterations: int
     krylov_iterations: int
+    capsule_force_mN: float = 0.0  # on the capsule from both rudiments
 
+
+# The pairs of a pose: the rudiments' own first (its touch sets the indentation), then
+# the capsule's inner surface on each rudiment; the held surfaces, the capsule's last.
+CONTACT_PAIRS = [
+    (Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT),
+    (Surface.CAPSULE_INNER, SURFACES_OF[Body.PROXIMAL]),
+    (Surface.CAPSULE_INNER, SURFACES_OF[Body.DISTAL]),
+]
+FIXED = (FAR_END[Body.PROXIMAL], Surface.CAPSULE_OUTER)
+BODIES = (*RUDIMENTS, Body.CAPSULE)
 
 PEAK_BAND_OF_RADIUS = 0.25  # near_mm of Pose, in rudiment radii
 
@@ -116,6 +128,25 @@ def _peak_near(sigma_h: dolfinx.fem.Function, points: np.ndarray, near_mm: float
     distance, _ = cKDTree(points).query(x, distance_upper_bound=near_mm)
     near = sigma_h.x.array[:n_owned][np.isfinite(distance)]
     return -comm.allreduce(float(near.min(initial=0.0)), op=MPI.MIN)
+
+
+def into_pose(jm: models.JointMesh, config: RunConfig, pose: str) -> np.ndarray:
+    """Turn the distal rudiment of `jm` (in the start pose) into `pose` and bring it
+    along the pose's load direction to first touch; that direction."""
+    mesh = jm.mesh
+    Q, t = pose_motion(config.joint, config.joint_at(pose))
+    move(mesh, body_nodes(mesh, jm.cell_tags, Body.DISTAL), Q, t)
+    direction = load_direction(config.joint_at(pose))
+    bring_into_contact(
+        mesh,
+        jm.cell_tags,
+        jm.facet_tags,
+        Body.DISTAL,
+        Surface.DISTAL_ARTICULAR,
+        PROXIMAL_CONTACT,
+        direction,
+    )
+    return direction
 
 
 def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) -> Pose:
@@ -134,38 +165,36 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
     mesh = jm.mesh
     x0 = mesh.geometry.x.copy()
     try:
-        Q, t = pose_motion(config.joint, config.joint_at(pose))
-        move(mesh, body_nodes(mesh, jm.cell_tags, Body.DISTAL), Q, t)
-        direction = load_direction(config.joint_at(pose))
-        bring_into_contact(
-            mesh,
-            jm.cell_tags,
-            jm.facet_tags,
-            Body.DISTAL,
-            Surface.DISTAL_ARTICULAR,
-            PROXIMAL_CONTACT,
-            direction,
-        )
+        direction = into_pose(jm, config, pose)
+        capsule = None
+        if config.joint.capsule is not None:
+            capsule = capsule_about(jm, config.joint_at(pose), direction)
+        solved = capsule.jm if capsule is not None else jm
         solver = ContactSolver(
-            mesh,
-            jm.cell_tags,
-            jm.facet_tags,
-            {b: models.CARTILAGE for b in RUDIMENTS},
-            [(Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT)],
-            FAR_END[Body.PROXIMAL],
+            solved.mesh,
+            solved.cell_tags,
+            solved.facet_tags,
+            {b: models.CAPSULE_TISSUE if b == Body.CAPSULE else models.CARTILAGE for b in BODIES},
+            CONTACT_PAIRS[: 1 if capsule is None else None],
+            FIXED[: 1 if capsule is None else None],
             FAR_END[Body.DISTAL],
             parameters=config.solver.contact,
             linear_parameters=config.solver.linear,
         )
         try:
-            result = solver.solve_past_touch(direction, config.loading.indentation_mm, label=label)
+            # The capsule touches the rudiments from the start: the indentation is
+            # measured from the rudiments' own touch, pair 0.
+            result = solver.solve_past_touch(
+                direction, config.loading.indentation_mm, label=label, pairs=(0,)
+            )
+            rudiment_pair = solver.pairs.pair == 0
         except (ActiveSetError, KrylovError) as error:
             # Raised on every rank alike (their tests are on reduced values): the run can stop
             # cleanly, with the steps already written kept for a resume.
             raise RunError(str(error)) from error
         finally:
             solver.destroy()
-        if not result.contact_area_mm2 > 0:
+        if not result.pair_areas_mm2[0] > 0:
             # The indentation is imposed: no contact means the bodies passed through each
             # other unseen (a contact zone narrower than the spacing of the quadrature points).
             raise RunError(
@@ -173,21 +202,27 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
                 "first touch; the contact zone falls between the contact points: refine the mesh "
                 f"(geometry.mesh, now {config.joint.mesh.size_mm} mm)"
             )
-        sigma = result.sigma_h.x.array.copy()
-        n_owned = result.sigma_h.function_space.dofmap.index_map.size_local
+        sigma_h = result.sigma_h
+        if capsule is not None:
+            sigma_h = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, ("Lagrange", 1)))
+            sigma_h.x.array[:] = rudiment_values(capsule, result.sigma_h, sigma_h.function_space)
+        sigma = sigma_h.x.array.copy()
+        n_owned = sigma_h.function_space.dofmap.index_map.size_local
         peak = -mesh.comm.allreduce(float(sigma[:n_owned].min(initial=0.0)), op=MPI.MIN)
         near_mm = PEAK_BAND_OF_RADIUS * config.joint.rudiment.radius_mm
-        pressed = np.concatenate(mesh.comm.allgather(solver.pairs.centre[result.pressure_mpa > 0]))
+        pressed = result.pressure_mpa > 0
+        pressed = np.concatenate(mesh.comm.allgather(solver.pairs.centre[pressed & rudiment_pair]))
         ends = support_points(jm)
         return Pose(
             sigma,
-            1e3 * float(np.linalg.norm(result.contact_force)),
+            1e3 * float(np.linalg.norm(result.pair_forces[0])),
             peak,
-            _peak_near(result.sigma_h, pressed, near_mm),
-            _peak_near(result.sigma_h, ends, near_mm),
-            result.contact_area_mm2,
+            _peak_near(sigma_h, pressed, near_mm),
+            _peak_near(sigma_h, ends, near_mm),
+            float(result.pair_areas_mm2[0]),
             result.active_set_iterations,
             int(sum(result.krylov_iterations)),
+            1e3 * float(np.linalg.norm(result.pair_forces[1:].sum(axis=0))),
         )
     finally:
         mesh.geometry.x[:] = x0
@@ -388,7 +423,7 @@ def _mesh_name(folder: str, step: int, substep: int, n: int) -> str:
 
 def readings(config: RunConfig) -> dict:
     """The run's value of each choice the paper leaves open (docs/model.md), by TOML key."""
-    k, g = config.joint.kinematics, config.growth
+    k, g, c = config.joint.kinematics, config.growth, config.joint.capsule
     return {
         "loading.pivot": k.pivot,
         "loading.direction": k.direction,
@@ -401,6 +436,7 @@ def readings(config: RunConfig) -> dict:
         "growth.weight_per_MPa": None if g.biological_share is not None else g.weight_per_MPa,
         # Not the paper's, but what a study may raise (runs/batch.py): what ran.
         "growth.substeps": g.substeps,
+        "geometry.capsule.cavity_mm": None if c is None else c.cavity_mm,
     }
 
 
@@ -410,9 +446,10 @@ def config_text(config: RunConfig) -> str:
     if config.source:
         text = config.source.read_text()
         written = load(config.source)
-        for part in ("mesh", "growth", "solver"):
-            value = config.joint.mesh if part == "mesh" else getattr(config, part)
-            if value != (written.joint.mesh if part == "mesh" else getattr(written, part)):
+        for part in ("mesh", "capsule", "growth", "solver"):
+            held = config.joint if part in ("mesh", "capsule") else config
+            value = getattr(held, part)
+            if value != getattr(written.joint if held is config.joint else written, part):
                 text += f"\n# run with the {part} overridden: {value}\n"
     else:
         text = f"name = {json.dumps(config.name)}\n# built in code, not read from a file\n"
@@ -445,11 +482,6 @@ def run(
     Raises:
         One of NAMED_ERRORS, the same on every rank.
     """
-    if config.joint.capsule is not None:
-        raise ConfigError(
-            "geometry.capsule = true is out of range: allowed false (the mechanics do not "
-            "include rudiment-capsule contact yet)"
-        )
     out = pathlib.Path(out)
     state_path, metrics_path = out / "state.json", out / "metrics.csv"
     state = checkpoint.read_state(state_path)
@@ -514,7 +546,7 @@ def run(
         step, substep = (index - 1) // n + 1, (index - 1) % n + 1
         started = time.perf_counter()
         try:
-            jm = checkpoint.load(config.joint, out / state["mesh"], comm)
+            jm = checkpoint.load(rudiments_only(config.joint), out / state["mesh"], comm)
         except checkpoint.CheckpointError as error:
             raise RunError(
                 f"{config.name} step {step}: cannot start from the last completed step: "
@@ -544,6 +576,8 @@ def run(
                     f"pose_{name}_krylov_iterations": p.krylov_iterations,
                 }
             )
+            if config.joint.capsule is not None:
+                row[f"pose_{name}_capsule_force_mN"] = p.capsule_force_mN
         contact_done = time.perf_counter()
 
         cd = density_field(jm, frames0, density)

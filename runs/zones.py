@@ -30,11 +30,19 @@ def run_zones(jm: models.JointMesh, config: RunConfig) -> list[Zone]:
     return contact_zones(jm, config.joint, poses, config.loading.indentation_mm)
 
 
+def rudiments_only(joint: models.Joint) -> models.Joint:
+    """The joint a run's own mesh holds: the rudiments. Their capsule is meshed about
+    them in each pose (models/capsule.py), so that it never carries an earlier
+    pose's motion and never grows."""
+    return joint.replace(capsule=None)
+
+
 def initial_mesh(config: RunConfig, comm: MPI.Comm) -> models.JointMesh:
-    """The run's first mesh, refined about the contact zones of its poses."""
-    jm = models.create_mesh(config.joint, comm)
+    """The run's first mesh, of the rudiments, refined about the contact zones of its poses."""
+    joint = rudiments_only(config.joint)
+    jm = models.create_mesh(joint, comm)
     zones = run_zones(jm, config)
-    return models.create_mesh(config.joint, comm, zones=zones) if zones else jm
+    return models.create_mesh(joint, comm, zones=zones) if zones else jm
 
 
 def remesh_run(jm: models.JointMesh, config: RunConfig) -> models.JointMesh:

@@ -544,7 +544,7 @@ class ContactSolver:
         d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
         P = self.pairs
         closing = -(P.normal @ d)  # gap closed per unit of motion, per point
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):
             t = np.where(closing > 0, P.gap0 / closing, np.inf)
         if pairs is not None:
             t = t[np.isin(P.pair, pairs)]

@@ -14,7 +14,6 @@ from growth.density import CUBIC, DensityParameters
 from models.tags import RUDIMENTS
 from runs import batch, checkpoint, simulate
 from runs import config as run_config
-from runs.config import ConfigError
 from runs.metrics import TIMING
 from runs.simulate import RunError, run
 
@@ -120,11 +119,6 @@ def test_rows_past_the_state_are_recomputed(comm, shared_tmp_path):
         (out / "state.json").write_text(json.dumps(state))
     comm.barrier()
     assert numbers(run(config, out, resume=True, comm=comm)) == numbers(whole)
-
-
-def test_capsule_in_the_mechanics_is_refused(comm, shared_tmp_path):
-    with pytest.raises(ConfigError, match=r"^geometry\.capsule = true .* allowed false"):
-        run(configuration(capsule=True), shared_tmp_path / "capsule", comm=comm)
 
 
 HINGE_POSES = {

@@ -3,7 +3,8 @@
 #              paper runs at the paper's biological share (resuming if stopped), their report
 #   make test  the linter (ruff, env/lint), then the test suite, serially and on 2 MPI ranks
 # Other simulations: make simulate CONFIG=paralysis-2d (a name from runs/ or a path).
-# make report: the HTML report of the runs in $(OUT): $(OUT)/index.html and
+# make report: the HTML report of the runs in $(OUT): $(OUT)/index.html (with the table of
+#              the sensitivity analyses of benchmarks/results/sensitivity-2d.json) and
 #              $(OUT)/<run>/report.html (docs/report.md).
 # PYTEST_ARGS passes options to pytest, e.g. make test PYTEST_ARGS="-k hertz".
 
@@ -33,7 +34,7 @@ meshes: setup
 	env/run mpirun -n $(RANKS) python3 -m runs.mesh_gallery --out $(OUT)/meshes
 
 report: setup
-	env/run mpirun -n $(RANKS) python3 -m runs.report $(OUT)
+	env/run mpirun -n $(RANKS) python3 -m runs.report $(OUT) --sensitivity benchmarks/results/sensitivity-2d.json
 
 lint:
 	env/lint check .

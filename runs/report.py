@@ -4,6 +4,7 @@ a folder of runs (how to read them: docs/report.md).
     env/run python3 -m runs.report out/hinge-2d            # out/hinge-2d/report.html
     env/run mpirun -n 2 python3 -m runs.report out         # and out/index.html
     env/run python3 -m runs.report RUN_OR_FOLDER... [--to DIR] [--biological RUN]
+        [--sensitivity benchmarks/results/sensitivity-2d.json]
 
 A page holds the run's configuration, its outcomes against the paper
 (runs/outcomes.py), the figures (runs/figures.py) and the animation, the
@@ -11,8 +12,9 @@ plots (runs/plots.py) and the versions it ran with; its images are embedded,
 so the page opens anywhere on its own, and it has no script. A run stopped
 half way gets a page of the steps it completed (state.json); a file missing
 from a run is named on its page, and warned of, instead of stopping the
-report. The folder's index links the pages, and overlays the runs' measures
-and profiles. `make report` builds the report of $(OUT).
+report. The folder's index links the pages, overlays the runs' measures
+and profiles, and, given a sensitivity results file, says for each of the
+paper's sensitivity analyses whether its statement holds. `make report` builds the report of $(OUT).
 
 Every run also draws report.png at its end (`write`): its outline before and
 after growth, and the midline depth of each joint surface step by step.
@@ -218,6 +220,43 @@ def outcome_table(outcomes: list[Outcome], with_run: bool = False) -> str:
     return table(header, rows, numeric={len(header) - 2})
 
 
+def sensitivity_table(results: list[dict]) -> str:
+    """The paper's sensitivity analyses as benchmarks/sensitivity.py judged them: per
+    analysis the option and its values, the paper's statement and whether it holds."""
+    rows = [
+        [
+            _e(r["name"]),
+            f"<code>{_e(r['option'])}</code>",
+            _e(", ".join(str(p["value"]) for p in r["per_value"])),
+            _e(r["statement"]),
+            "holds" if r["holds"] else '<span class="no">does not hold</span>',
+            _e(r["why"]),
+        ]
+        for r in results
+    ]
+    return table(["analysis", "option", "values", "the paper", "here", "why"], rows)
+
+
+def read_sensitivity(path: pathlib.Path) -> list[dict]:
+    """The analyses of a sensitivity results file (benchmarks/sensitivity.py's JSON).
+
+    Raises:
+        ReportError: naming the file, if it cannot be read as one.
+    """
+    keys = {"name", "option", "per_value", "statement", "holds", "why"}
+    try:
+        results = json.loads(pathlib.Path(path).read_text())
+        lacking = [sorted(keys - set(r)) for r in results if keys - set(r)]
+    except (OSError, ValueError, TypeError) as error:
+        lacking, results = [str(error)], None
+    if lacking:
+        raise ReportError(
+            f"--sensitivity {path}: not a results file of benchmarks/sensitivity.py "
+            f"(missing: {lacking[0]})"
+        )
+    return results
+
+
 def _numbers_table(numbers: dict[str, float | None]) -> str:
     rows = [[_e(k), "&ndash;" if v is None else _e(f"{v:.6g}")] for k, v in numbers.items()]
     return table(["number", "value"], rows, numeric={1})
@@ -353,9 +392,15 @@ def _versions(run: Run) -> str:
 
 
 def index_page(
-    folder: pathlib.Path, runs: list[Run], links: dict[str, str], broken, plotted
+    folder: pathlib.Path,
+    runs: list[Run],
+    links: dict[str, str],
+    broken,
+    plotted,
+    sensitivity: list[dict] | None = None,
 ) -> str:
-    """The index of a folder of runs: their list, outcomes and overlaid plots."""
+    """The index of a folder of runs: their list, outcomes, the sensitivity analyses
+    (if given) and overlaid plots."""
     rows = []
     for run in runs:
         rows.append(
@@ -374,8 +419,13 @@ def index_page(
         table(["run", "joint", "dim", "state", "missing files"], rows),
         '<h2 id="outcomes">Outcomes against the paper</h2>',
         outcome_table(outcomes, with_run=True) if outcomes else '<p class="absent">none</p>',
-        '<h2 id="plots">Plots</h2>',
     ]
+    if sensitivity:
+        parts += [
+            '<h2 id="sensitivity">The paper\'s sensitivity analyses</h2>',
+            sensitivity_table(sensitivity),
+        ]
+    parts += ['<h2 id="plots">Plots</h2>']
     parts += [figure(p, t, c, f"plot-{k}") for k, (t, c, p) in enumerate(plotted)]
     return page(f"runs in {folder.name}", "\n".join(parts))
 
@@ -456,7 +506,9 @@ def _build(
     to: pathlib.Path | None,
     biological: pathlib.Path | None,
     options: FigureOptions,
+    sensitivity: pathlib.Path | None = None,
 ) -> Built:
+    analyses = read_sensitivity(sensitivity) if sensitivity is not None else None
     run_folders, folders = _gather(paths)
     if to is not None and len(folders) > 1:
         raise ReportError("--to takes one folder of runs: their index pages would overwrite")
@@ -487,7 +539,7 @@ def _build(
         members = [opened[f] for f in inside if f in opened]
         links = {r.name: os.path.relpath(pages[r.name], index.parent) for r in members}
         lost = [(f.name, reason) for f, reason in broken if f in inside]
-        text = index_page(folder, members, links, lost, _index_plots(members))
+        text = index_page(folder, members, links, lost, _index_plots(members), analyses)
         write_text_atomically(index, text)
         pages[f"index of {folder}"] = index
     for folder, reason in broken:
@@ -532,6 +584,7 @@ def build(
     biological: pathlib.Path | None = None,
     options: FigureOptions = FigureOptions(),
     comm: MPI.Comm = MPI.COMM_WORLD,
+    sensitivity: pathlib.Path | None = None,
 ) -> Built:
     """Build the report of runs and folders of runs (collective; drawn on rank 0).
 
@@ -543,6 +596,8 @@ def build(
             dimension with; None: the biological-only run among them, if any.
         options: the figures' choices.
         comm: the ranks.
+        sensitivity: a results file of benchmarks/sensitivity.py, whose table
+            goes on each index page; None: none.
 
     Returns:
         What was written, the same on every rank. Each file a run is missing
@@ -555,7 +610,7 @@ def build(
     built, failure = None, None
     if comm.rank == 0:
         try:
-            built = _build(paths, to, biological, options)
+            built = _build(paths, to, biological, options, sensitivity)
         except Exception as error:  # told to every rank below
             failure = error
     _wait_idle(comm)
@@ -620,6 +675,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--biological", type=pathlib.Path, default=None, help="the biological-only reference run"
     )
+    parser.add_argument(
+        "--sensitivity",
+        type=pathlib.Path,
+        default=None,
+        help="a results file of benchmarks/sensitivity.py (benchmarks/results/"
+        "sensitivity-2d.json): its table goes on the index pages",
+    )
     defaults = FigureOptions()
     parser.add_argument(
         "--shape-steps",
@@ -643,7 +705,7 @@ def main(argv: list[str] | None = None) -> int:
         options = FigureOptions(
             shape_steps=tuple(args.shape_steps), clip_percentile=args.clip_percentile
         )
-        built = build(args.paths, args.to, args.biological, options, comm)
+        built = build(args.paths, args.to, args.biological, options, comm, args.sensitivity)
     except (ReportError, ValueError) as error:
         if comm.rank == 0:
             print(f"error: {error}", flush=True)

@@ -341,3 +341,38 @@ def test_the_page_in_a_headless_browser(folder, comm, tmp_path):
     pixels = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
     assert pixels.shape[:2] == (1600, 1200)
     assert pixels.std() > 10.0
+
+
+def test_the_sensitivity_table(tmp_path):
+    """Each analysis of a sensitivity results file becomes a row that says whether the
+    paper's statement holds; a file that is not one is named."""
+    results = [
+        {
+            "name": "density",
+            "option": "growth.density",
+            "statement": "a linear density changes little",
+            "per_value": [{"value": "cubic"}, {"value": "linear"}],
+            "holds": False,
+            "why": "moved by 0.72 um",
+        },
+        {
+            "name": "capsule",
+            "option": "geometry.capsule",
+            "statement": "similar patterns of growth",
+            "per_value": [{"value": False}, {"value": True}],
+            "holds": True,
+            "why": "every verdict the same",
+        },
+    ]
+    path = tmp_path / "sensitivity.json"
+    path.write_text(json.dumps(results))
+    page = tmp_path / "table.html"
+    page.write_text(report.page("t", report.sensitivity_table(report.read_sensitivity(path))))
+    (found,) = Page(page).tables
+    assert found[0] == ["analysis", "option", "values", "the paper", "here", "why"]
+    assert [r[0] for r in found[1:]] == ["density", "capsule"]
+    assert [r[4] for r in found[1:]] == ["does not hold", "holds"]
+    assert found[2][2] == "False, True"
+    path.write_text(json.dumps([{"name": "density"}]))
+    with pytest.raises(report.ReportError, match=r"^--sensitivity .*missing: \['holds'"):
+        report.read_sensitivity(path)

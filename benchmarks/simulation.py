@@ -21,7 +21,7 @@ import time
 from mpi4py import MPI
 
 from runs.config import load
-from runs.simulate import run
+from runs.simulate import code_version, run
 
 PARTS = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
@@ -50,6 +50,7 @@ def benchmark(name: str, comm: MPI.Comm, steps: int | None = None) -> dict:
     poses = sum(s["poses"] for s in per_step)
     return {
         "config": name,
+        "code": code_version(),
         "ranks": comm.size,
         "mesh": str(config.joint.mesh),
         "substeps": config.growth.substeps,

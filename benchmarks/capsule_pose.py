@@ -29,7 +29,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import models  # noqa: E402
 from models.capsule import capsule_about  # noqa: E402
 from runs.config import load  # noqa: E402
-from runs.simulate import into_pose, load_pose  # noqa: E402
+from runs.simulate import code_version, into_pose, load_pose  # noqa: E402
 from runs.zones import initial_mesh  # noqa: E402
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results"
@@ -111,7 +111,7 @@ def main() -> None:
     if comm.rank == 0:
         RESULTS.mkdir(exist_ok=True)
         (RESULTS / "capsule-pose.json").write_text(
-            json.dumps({"ranks": comm.size, "rows": rows}, indent=2) + "\n"
+            json.dumps({"code": code_version(), "ranks": comm.size, "rows": rows}, indent=2) + "\n"
         )
         (RESULTS / "capsule-pose.md").write_text(table(rows, comm.size))
 

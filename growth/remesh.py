@@ -25,7 +25,7 @@ from __future__ import annotations
 import gmsh
 import numpy as np
 
-from models.mesh import JointMesh, distribute, gather_tagged_nodes, gmsh_session
+from models.mesh import JointMesh, distribute, gather_tagged_nodes, gmsh_session, segment_loops
 from models.refinement import Zone, add_size_fields, size_at
 from models.tags import RUDIMENTS, SURFACES_OF, Body, Surface
 
@@ -82,27 +82,6 @@ def _build_3d(facets, coords, has_capsule: bool) -> None:
             model.addPhysicalGroup(3, entities, tag=int(key))
 
 
-def _loops(segments: np.ndarray) -> list[list[int]]:
-    """Chain 2-node segments into closed loops of segment indices."""
-    at = {}
-    for i, (a, b) in enumerate(segments.tolist()):
-        at.setdefault(a, []).append(i)
-        at.setdefault(b, []).append(i)
-    unused, loops = set(range(len(segments))), []
-    while unused:
-        first = min(unused)
-        loop, node = [first], segments[first][1]
-        unused.discard(first)
-        while node != segments[first][0]:
-            nxt = next(i for i in at[node] if i in unused)
-            unused.discard(nxt)
-            loop.append(nxt)
-            a, b = segments[nxt]
-            node = b if a == node else a
-        loops.append(loop)
-    return loops
-
-
 def _build_2d(facets, coords, has_capsule: bool, wanted_size) -> None:
     """Lines along the chained boundary, plane surfaces. A line stays one element
     unless `wanted_size` (mm, at its midpoint) is shorter than it."""
@@ -118,9 +97,9 @@ def _build_2d(facets, coords, has_capsule: bool, wanted_size) -> None:
                 lengths[n] = min(lengths.get(n, h), h)
         points = {n: geo.addPoint(*coords[n][:2], 0.0, lengths[n]) for n in lengths}
         curve_loops = []
-        for loop in _loops(segments):
+        for loop in segment_loops(segments):
             lines = []
-            node = segments[loop[0]][0]  # _loops walks from here
+            node = segments[loop[0]][0]  # segment_loops walks from here
             for i in loop:
                 a, b = segments[i]
                 start, end = (a, b) if a == node else (b, a)

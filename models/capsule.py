@@ -41,7 +41,14 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from models.mesh import JointMesh, add_gathered, from_gmsh, gather_tagged_nodes, gmsh_session
+from models.mesh import (
+    JointMesh,
+    add_gathered,
+    from_gmsh,
+    gather_tagged_nodes,
+    gmsh_session,
+    segment_loops,
+)
 from models.parameters import Joint
 from models.tags import ARTICULAR, PROXIMAL_CONTACT, RUDIMENTS, SURFACES_OF, Body, Surface
 
@@ -154,23 +161,14 @@ def _fill(boundaries: list[np.ndarray], x: np.ndarray, dim: int) -> tuple:
 
 def _chain(segments: np.ndarray) -> list[list[tuple[int, int]]]:
     """Closed loops of directed (a, b) node pairs from undirected segments."""
-    at: dict[int, list[int]] = {}
-    for i, (a, b) in enumerate(segments.tolist()):
-        at.setdefault(a, []).append(i)
-        at.setdefault(b, []).append(i)
-    unused, loops = set(range(len(segments))), []
-    while unused:
-        first = min(unused)
-        unused.discard(first)
-        start, node = (int(v) for v in segments[first])
-        loop = [(start, node)]
-        while node != start:
-            nxt = next(i for i in at[node] if i in unused)
-            unused.discard(nxt)
-            a, b = (int(v) for v in segments[nxt])
-            loop.append((node, b if a == node else a))
-            node = loop[-1][1]
-        loops.append(loop)
+    loops = []
+    for loop in segment_loops(segments):
+        node, pairs = int(segments[loop[0]][0]), []
+        for i in loop:
+            a, b = (int(v) for v in segments[i])
+            pairs.append((node, b if a == node else a))
+            node = pairs[-1][1]
+        loops.append(pairs)
     return loops
 
 

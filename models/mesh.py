@@ -109,6 +109,28 @@ def add_gathered(
         gmsh.model.addPhysicalGroup(dim - 1, [e], tag=int(surface))
 
 
+def segment_loops(segments: np.ndarray) -> list[list[int]]:
+    """Chain 2-node segments into closed loops of segment indices, each walked from
+    the first node of its first segment."""
+    at = {}
+    for i, (a, b) in enumerate(segments.tolist()):
+        at.setdefault(a, []).append(i)
+        at.setdefault(b, []).append(i)
+    unused, loops = set(range(len(segments))), []
+    while unused:
+        first = min(unused)
+        loop, node = [first], segments[first][1]
+        unused.discard(first)
+        while node != segments[first][0]:
+            nxt = next(i for i in at[node] if i in unused)
+            unused.discard(nxt)
+            loop.append(nxt)
+            a, b = segments[nxt]
+            node = b if a == node else a
+        loops.append(loop)
+    return loops
+
+
 def _slab_partitioner(dim: int):
     """Split every body into equal slabs along x, one per rank.
 

@@ -438,7 +438,17 @@ class ContactSolver:
             for iteration in range(1, p.max_active_set_iterations + 1):
                 self.ksp.setTolerances(rtol=rtol)
                 try:
-                    its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
+                    try:
+                        its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
+                    except linear.KrylovError:
+                        if iteration == 1:
+                            raise
+                        # The preconditioner kept from the first iteration smooths with that
+                        # operator's eigenvalue estimate; where the set changed a soft body's
+                        # penalty rows (a capsule's), this operator's may lie above it and the
+                        # preconditioner turn indefinite. Set it up on this operator, once.
+                        self._prepare_preconditioner(bcs, active)
+                        its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
                 except linear.KrylovError as error:
                     raise linear.KrylovError(
                         f"contact solve of load case {label!r}, active-set "

@@ -17,6 +17,7 @@ from models.mesh import gmsh_session
 from models.parameters import CAPSULE_TISSUE, CARTILAGE, Material
 from models.tags import Body, Surface
 from solvers.contact import ContactParameters, ContactSolver
+from solvers.linear import KrylovError
 from tests.test_contact_layer import box, mesh_bodies, tag_faces
 
 PAD_BOTTOM, PAD_TOP, PAD_INNER = 34, 35, 36
@@ -152,3 +153,52 @@ def test_three_bodies_in_equilibrium(runs):
     print("\nimbalance / pad force: " + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()))
     assert pad_below[1] > 0 > pad_above[1]
     assert max(worst.values()) < 1e-4
+
+
+def test_a_kept_preconditioner_that_fails_is_set_up_again(comm, monkeypatch):
+    """Where the preconditioner kept from the first active-set iteration breaks down on
+    a later one (a soft body's rows changed), the solve sets it up on the operator at
+    hand and goes on, to the same result as a solve that never broke down."""
+    mesh, cells, facets = boss_and_pads(comm)
+    materials = {Body.PROXIMAL: CARTILAGE, Body.DISTAL: CARTILAGE, Body.CAPSULE: CAPSULE_TISSUE}
+    fixed = (Surface.PROXIMAL_FIXED, Surface.CAPSULE_OUTER)
+
+    def solved(fail_at: int | None):
+        solver = ContactSolver(
+            mesh,
+            cells,
+            facets,
+            materials,
+            [BOSS_PAIR] + PAD_PAIRS,
+            fixed,
+            Surface.DISTAL_LOADED,
+            parameters=PARAMETERS,
+        )
+        calls, original = [], solver._linear_solve
+        prepared, prepare = [], solver._prepare_preconditioner
+
+        def linear_solve(*args):
+            calls.append(len(prepared))
+            if len(calls) == fail_at:
+                raise KrylovError("DIVERGED_INDEFINITE_PC (made to fail)")
+            return original(*args)
+
+        def prepare_preconditioner(*args):
+            prepared.append(len(calls))
+            return prepare(*args)
+
+        monkeypatch.setattr(solver, "_linear_solve", linear_solve)
+        monkeypatch.setattr(solver, "_prepare_preconditioner", prepare_preconditioner)
+        try:
+            result = solver.solve(np.array([0.0, -INDENTATION_MM]), label="pads")
+            return result.pair_forces.copy(), prepared
+        finally:
+            solver.destroy()
+
+    plain, prepared = solved(None)
+    retried, prepared_again = solved(2)
+    # Set up before the first solve; again after the second failed, before its repeat.
+    assert prepared == [0] and prepared_again == [0, 2]
+    assert np.allclose(retried, plain, rtol=1e-6, atol=1e-9 * np.abs(plain).max())
+    with pytest.raises(KrylovError, match=r"active-set iteration 1: .*made to fail"):
+        solved(1)

@@ -240,7 +240,7 @@ def capsule_about(jm: JointMesh, joint: Joint, direction: np.ndarray, rank: int 
         x_rud = np.array([coords[i] for i in ids.tolist()])
         relabel = np.vectorize(local.__getitem__, otypes=[np.int64])
 
-        # The capsule in the pose at rest gap: outer boundary, then one copy per rudiment.
+        # The capsule, the distal rudiment backed off: outer boundary, a copy of each rudiment's.
         x_out, f_out = _outer_boundary(joint)
         gmsh.model.setCurrent(POSE_MODEL)
         x_nodes, boundaries, kind = [x_out], [f_out], [np.zeros(len(x_out), dtype=int)]
@@ -312,7 +312,7 @@ def capsule_about(jm: JointMesh, joint: Joint, direction: np.ndarray, rank: int 
         return ids, touch, int(len(c_caps) - len(kept))
 
     with gmsh_session(comm, POSE_MODEL, rank) as session:
-        built = session.on_rank(build, f"Gmsh could not mesh the capsule of {joint.kind}")
+        built = session.on_rank(build, f"the capsule of the {joint.kind} in this pose")
         mesh, cell_tags, facet_tags = from_gmsh(comm, rank, dim)
     ids, touch, removed = comm.bcast(built, root=rank)
     cell_tags.name, facet_tags.name = "bodies", "surfaces"

@@ -212,6 +212,34 @@ def _exterior_faces(cells: np.ndarray) -> np.ndarray:
     return unique[count == 1]
 
 
+def _follow(x: np.ndarray, kind: np.ndarray, shift: np.ndarray, dim: int) -> np.ndarray:
+    """The capsule's nodes once the distal rudiment has moved by `shift`: its copy by
+    the whole shift, the outer surface and the proximal copy not at all, the nodes
+    between by an inverse-square-distance weight of the three.
+
+    Args:
+        x: the capsule's nodes (n, 3).
+        kind: per node 0 outer surface, 1 proximal copy, 2 distal copy, -1 inside.
+        shift: the distal rudiment's motion (3).
+        dim: the mesh's dimension.
+    """
+    trees = [cKDTree(x[kind == k, :dim]) for k in (0, 1, 2)]
+    with np.errstate(divide="ignore"):
+        w = np.stack([1.0 / t.query(x[:, :dim])[0] ** 2 for t in trees], axis=1)
+    phi = np.where(kind == 2, 1.0, 0.0)
+    inside = kind < 0
+    phi[inside] = w[inside, 2] / w[inside].sum(axis=1)
+    return x + phi[:, None] * shift
+
+
+def _touch_point(x: np.ndarray, distal: np.ndarray, proximal: np.ndarray, dim: int) -> np.ndarray:
+    """The midpoint of the nearest pair of nodes of two surfaces (node indices into x)."""
+    a, b = x[np.unique(distal), :dim], x[np.unique(proximal), :dim]
+    gap, nearest = cKDTree(b).query(a)
+    k = int(np.argmin(gap))
+    return 0.5 * (a[k] + b[nearest[k]])
+
+
 def capsule_about(jm: JointMesh, joint: Joint, direction: np.ndarray, rank: int = 0) -> CapsulePose:
     """The rudiments of `jm`, the distal one at its first touch in a pose, with the
     capsule of `joint` meshed about them (see the module docstring). Collective.
@@ -244,37 +272,29 @@ def capsule_about(jm: JointMesh, joint: Joint, direction: np.ndarray, rank: int 
         x_out, f_out = _outer_boundary(joint)
         gmsh.model.setCurrent(POSE_MODEL)
         x_nodes, boundaries, kind = [x_out], [f_out], [np.zeros(len(x_out), dtype=int)]
-        offset = len(x_out)
         for label, body in enumerate(RUDIMENTS, start=1):
             faces = relabel(np.concatenate([by_surface[int(s)] for s in SURFACES_OF[body]]))
             nodes = np.unique(faces)
-            where = x_rud[nodes] - (back if body == Body.DISTAL else 0.0)
             renumber = np.full(len(ids), -1)
-            renumber[nodes] = offset + np.arange(len(nodes))
-            x_nodes.append(where)
+            renumber[nodes] = sum(map(len, x_nodes)) + np.arange(len(nodes))
+            x_nodes.append(x_rud[nodes] - (back if body == Body.DISTAL else 0.0))
             boundaries.append(renumber[faces])
             kind.append(np.full(len(nodes), label))
-            offset += len(nodes)
-        boundary_x = np.concatenate(x_nodes)
-        x_caps, c_caps = _fill(boundaries, boundary_x, dim)
+        x_caps, c_caps = _fill(boundaries, np.concatenate(x_nodes), dim)
         gmsh.model.setCurrent(POSE_MODEL)
-        kind = np.concatenate(kind + [np.full(len(x_caps) - offset, -1)])
+        kind = np.concatenate(kind)
+        kind = np.concatenate([kind, np.full(len(x_caps) - len(kind), -1)])
 
         # The distal rudiment goes forward to its first touch; the capsule follows.
-        trees = [cKDTree(x_caps[kind == k, :dim]) for k in (0, 1, 2)]
-        with np.errstate(divide="ignore"):
-            w = np.stack([1.0 / t.query(x_caps[:, :dim])[0] ** 2 for t in trees], axis=1)
-        phi = np.where(kind == 2, 1.0, 0.0)
-        free = kind < 0
-        phi[free] = w[free, 2] / w[free].sum(axis=1)
-        x_final = x_caps + phi[:, None] * back
+        x_final = _follow(x_caps, kind, back, dim)
 
         # The joint cavity about the touch point of the rudiments' surfaces.
-        distal_art = relabel(by_surface[int(ARTICULAR[Body.DISTAL])])
-        proximal = relabel(np.concatenate([by_surface[int(s)] for s in PROXIMAL_CONTACT]))
-        a, b = x_rud[np.unique(distal_art), :dim], x_rud[np.unique(proximal), :dim]
-        gap, nearest = cKDTree(b).query(a)
-        touch = 0.5 * (a[np.argmin(gap)] + b[nearest[np.argmin(gap)]])
+        touch = _touch_point(
+            x_rud,
+            relabel(by_surface[int(ARTICULAR[Body.DISTAL])]),
+            relabel(np.concatenate([by_surface[int(s)] for s in PROXIMAL_CONTACT])),
+            dim,
+        )
         centroid = x_final[c_caps, :dim].mean(axis=1)
         kept = c_caps[np.linalg.norm(centroid - touch, axis=1) > joint.capsule.cavity_mm]
         kept = kept[_held_part(kept, kind == 0)]
@@ -291,9 +311,8 @@ def capsule_about(jm: JointMesh, joint: Joint, direction: np.ndarray, rank: int 
         used = np.unique(kept)
         capsule_index = np.full(len(x_caps), -1)
         capsule_index[used] = len(ids) + np.arange(len(used))
-        outer_node = kind == 0
         exterior = _exterior_faces(kept)
-        on_outer = outer_node[exterior].all(axis=1)
+        on_outer = (kind == 0)[exterior].all(axis=1)
         all_x = np.concatenate([x_rud, x_final[used]])
         add_gathered(
             {

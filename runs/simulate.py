@@ -130,22 +130,36 @@ def _peak_near(sigma_h: dolfinx.fem.Function, points: np.ndarray, near_mm: float
     return -comm.allreduce(float(near.min(initial=0.0)), op=MPI.MIN)
 
 
-def into_pose(jm: models.JointMesh, config: RunConfig, pose: str) -> np.ndarray:
+def into_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str = "") -> np.ndarray:
     """Turn the distal rudiment of `jm` (in the start pose) into `pose` and bring it
-    along the pose's load direction to first touch; that direction."""
+    along the pose's load direction to first touch; that direction.
+
+    Raises:
+        RunError: on every rank, naming `label`, if the grown rudiments no longer meet
+            along the direction (a pose that could be pressed at the start, say, whose
+            contact the growth has turned away).
+    """
     mesh = jm.mesh
     Q, t = pose_motion(config.joint, config.joint_at(pose))
     move(mesh, body_nodes(mesh, jm.cell_tags, Body.DISTAL), Q, t)
     direction = load_direction(config.joint_at(pose))
-    bring_into_contact(
-        mesh,
-        jm.cell_tags,
-        jm.facet_tags,
-        Body.DISTAL,
-        Surface.DISTAL_ARTICULAR,
-        PROXIMAL_CONTACT,
-        direction,
-    )
+    try:
+        bring_into_contact(
+            mesh,
+            jm.cell_tags,
+            jm.facet_tags,
+            Body.DISTAL,
+            Surface.DISTAL_ARTICULAR,
+            PROXIMAL_CONTACT,
+            direction,
+        )
+    except ValueError as error:  # the same on every rank: the surfaces are gathered
+        k = config.joint.kinematics
+        raise RunError(
+            f"{label}: pressed along {np.round(direction, 4).tolist()} (loading.direction = "
+            f"{k.direction!r}, loading.pivot = {k.pivot!r}), the distal rudiment no longer "
+            f"meets the proximal one in its grown shape: the pose cannot be loaded ({error})"
+        ) from error
     return direction
 
 
@@ -165,7 +179,7 @@ def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) ->
     mesh = jm.mesh
     x0 = mesh.geometry.x.copy()
     try:
-        direction = into_pose(jm, config, pose)
+        direction = into_pose(jm, config, pose, label)
         capsule = None
         if config.joint.capsule is not None:
             capsule = capsule_about(jm, config.joint_at(pose), direction)

@@ -401,3 +401,19 @@ def test_a_sweep_raises_the_substeps_the_guard_asks_for(comm, shared_tmp_path):
     assert (shared_tmp_path / "guarded.stopped-substeps1" / "config.toml").is_file()
     again, same = batch.run_within_guard(config, folder, comm)
     assert same == substeps and again == rows
+
+
+def test_a_pose_the_grown_shape_cannot_press_is_named(comm):
+    """A pose pressable at the start whose rudiments the growth has turned apart (here:
+    the distal one moved 5 mm across its load direction) stops the run by name."""
+    from models.layout import load_direction
+    from models.rigid import body_nodes, move
+    from models.tags import Body
+
+    config = configuration(poses=HINGE_POSES)
+    jm = simulate.initial_mesh(config, comm)
+    d = load_direction(config.joint_at("90"))
+    across = 5.0 * np.array([-d[1], d[0]])
+    move(jm.mesh, body_nodes(jm.mesh, jm.cell_tags, Body.DISTAL), shift=across)
+    with pytest.raises(RunError, match=r"^step 3 pose 90: pressed along .* no longer meets"):
+        simulate.into_pose(jm, config, "90", "step 3 pose 90")

@@ -38,6 +38,13 @@ INDENTATIONS_MM = (0.005, 0.02)
 FACETS_PER_RADIUS = 7
 REFINED = {"sphere_on_sphere": {"facets_per_radius": 10, "zone_radii": 1.5}}
 DOWN = np.array([0.0, 0.0, -1.0])
+# The whole matrix runs once, on 2 ranks, where it is fastest; serially one case checks
+# the 1-rank path against the closed form (1 against 2 ranks is test_simulate's and
+# test_capsule's). Two passes of the matrix were 10 of the suite's 30 minutes.
+SERIAL_CASE = "sphere_on_sphere-nu0.49-0.5%"
+ON_TWO_RANKS = pytest.mark.skipif(
+    MPI.COMM_WORLD.size == 1, reason="the Hertz matrix runs on 2 ranks; serially one case"
+)
 # Hemispherical-ended cylinders and a block 2 mm deep and wide: with the hemisphere alone
 # (1 mm deep) and a 1 mm block, the bodies are less than 7 a deep at 2 % and their
 # approach exceeds a half-space's by 3-5 %, as the block alone under the exact Hertz
@@ -137,6 +144,9 @@ def _cases():
         for nu in (0.49, 0.3):
             for indentation in INDENTATIONS_MM:
                 refined = build.__name__ in REFINED and nu == 0.49 and indentation > 0.01
+                name = f"{build.__name__}-nu{nu}-{indentation / RADIUS_MM:.1%}" + (
+                    "-refined" if refined else ""
+                )
                 cases.append(
                     pytest.param(
                         build,
@@ -144,8 +154,8 @@ def _cases():
                         nu,
                         indentation,
                         refined,
-                        id=f"{build.__name__}-nu{nu}-{indentation / RADIUS_MM:.1%}"
-                        + ("-refined" if refined else ""),
+                        id=name,
+                        marks=() if name == SERIAL_CASE else ON_TWO_RANKS,
                     )
                 )
     return cases
@@ -192,6 +202,7 @@ def test_hertz(comm, build, R_star, nu, indentation, refined):
 
 
 @pytest.mark.slow
+@ON_TWO_RANKS
 def test_block_under_hertz_pressure(comm):
     """The half-space side of the check, without contact: the block of the 2 % sphere-on-
     plane case, under the exact Hertz pressure, compresses between its surface and depth

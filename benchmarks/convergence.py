@@ -9,6 +9,10 @@ Every paper run of the dimension is run
   doubled), from `--coarsest` up, at the shipped number of growth sub-steps;
 - at the shipped mesh with 1, 2, 4, ... growth sub-steps (`--substeps`).
 
+`--runs hinge-2d-share80` runs only the hinge (and biological-only growth, the
+reference of every change) where a case has not run the others; a number is
+then judged against the finest case that has it.
+
 Each simulation writes into OUT/<case>/<run>/ and resumes there, so a stopped
 study goes on where it stopped; a finished one is read back. The outcome
 numbers (runs/outcomes.py) of every case go to
@@ -85,9 +89,14 @@ def cases(
     return meshes, steps
 
 
-def run_case(case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm) -> dict:
-    """Run every paper run of `dim` at `case` (resuming); its outcome numbers."""
+def run_case(
+    case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm, names: list[str] | None = None
+) -> dict:
+    """Run the paper runs `names` of `dim` (default: every one) at `case`, resuming, and
+    biological-only growth, which the changes are taken from; the other runs are read
+    back where they have finished. Their outcome numbers."""
     rows, seconds, stopped = {}, {}, {}
+    wanted = RUNS[dim] if names is None else [RUNS[dim][0], *names]
     for name in RUNS[dim]:
         folder = out / case.name / name
         config = configured(name, case)
@@ -96,6 +105,8 @@ def run_case(case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm) -> dict:
             # Finished: read, not resumed, so that a study made before a change of
             # the shipped defaults (which its config.toml records) can be reported.
             rows[name] = read_metrics(folder / "metrics.csv")
+        elif name not in wanted:
+            continue
         else:
             try:
                 rows[name] = run(config, folder, resume=True, comm=comm)
@@ -137,12 +148,15 @@ def observed_order(values: list[float]) -> float | None:
 def summarise(sweep: list[dict]) -> dict:
     """Per outcome number: values along the sweep, the change between the two
     finest, the observed order, and whether each value is within 5 % of the
-    finest (or of the absolute floor of its unit) with the same sign."""
-    keys = sweep[-1]["numbers"].keys()
+    finest (or of the absolute floor of its unit) with the same sign. A case that
+    ran only some of the runs (--runs) leaves the others' numbers out: each number
+    is judged against the finest case that has it."""
+    keys = dict.fromkeys(k for c in sweep for k in c["numbers"])
     out = {}
     for key in keys:
         values = [c["numbers"].get(key) for c in sweep]
-        finest = values[-1]
+        present = [v for v in values if v is not None]
+        finest = present[-1]
         floor = absolute_floor(key)
         close = [
             v is not None
@@ -153,16 +167,14 @@ def summarise(sweep: list[dict]) -> dict:
         ]
         out[key] = {
             "values": values,
-            "change_finest": None
-            if len(values) < 2 or None in values[-2:]
-            else values[-1] - values[-2],
-            "order": observed_order([v for v in values if v is not None]),
+            "change_finest": None if len(present) < 2 else present[-1] - present[-2],
+            "order": observed_order(present),
             "within_5pc": close,
         }
     verdicts = {}
-    for key in sweep[-1]["verdicts"]:
+    for key in dict.fromkeys(k for c in sweep for k in c["verdicts"]):
         held = [c["verdicts"].get(key) for c in sweep]
-        last_two = held[-2:]
+        last_two = [h for h in held if h is not None][-2:]
         verdicts[key] = {
             "holds": held,
             "verdict": "unresolved"
@@ -240,7 +252,7 @@ def plot(path: pathlib.Path, meshes: list[dict], steps: list[dict]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = list((meshes or steps)[-1]["numbers"])
+    keys = list(dict.fromkeys(k for c in meshes or steps for k in c["numbers"]))
     cols = 4
     rows = math.ceil(len(keys) / cols)
     fig, axes = plt.subplots(
@@ -297,6 +309,14 @@ def main(argv=None) -> None:
         help="mesh of the sub-step sweep (default: the shipped runs')",
     )
     parser.add_argument("--sweep", choices=("both", "mesh", "substeps"), default="both")
+    parser.add_argument(
+        "--runs",
+        nargs="+",
+        choices=[n for names in RUNS.values() for n in names[1:]],
+        default=None,
+        help="run only these paper runs (and biological-only growth); the others are "
+        "read back where they have finished",
+    )
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/convergence"))
     parser.add_argument(
         "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
@@ -315,7 +335,7 @@ def main(argv=None) -> None:
     done = {}
     for case in todo:
         if case.name not in done:
-            done[case.name] = run_case(case, args.dim, args.out, comm)
+            done[case.name] = run_case(case, args.dim, args.out, comm, args.runs)
     meshes = [done[c.name] for c in mesh_cases if c.name in done and args.sweep != "substeps"]
     steps = [done[c.name] for c in step_cases if c.name in done and args.sweep != "mesh"]
     if comm.rank == 0:

@@ -144,7 +144,10 @@ def markdown(results: list[dict]) -> str:
             "",
         ]
         names = list(r["per_value"][0]["effects"])
-        lines.append("| number | " + " | ".join(str(p["value"]) for p in r["per_value"]) + " |")
+        header = "| number | " + " | ".join(
+            run_config.toml_value(p["value"]) for p in r["per_value"]
+        )
+        lines.append(header + " |")
         lines.append("|---|" + "---|" * len(r["per_value"]))
         for k in names:
             unit = r["per_value"][0]["effects"][k][1]
@@ -164,7 +167,7 @@ def markdown(results: list[dict]) -> str:
                 "Every outcome number (runs/outcomes.py: depths in um, forces of the last "
                 "step in mN, sigma_h near the contact on the first step in kPa):",
                 "",
-                "| number | " + " | ".join(str(p["value"]) for p in r["per_value"]) + " |",
+                header + " |",
                 "|---|" + "---|" * len(r["per_value"]),
             ]
             keys = dict.fromkeys(k for p in r["per_value"] for k in p["numbers"])

@@ -36,6 +36,7 @@ defaults are the solvers' own.
 from __future__ import annotations
 
 import dataclasses
+import json
 import pathlib
 import re
 import tomllib
@@ -68,6 +69,16 @@ class ConfigError(ParameterError):
 
 def _fail(key: str, value, allowed: str):
     fail(key, value, allowed, ConfigError)
+
+
+def toml_value(value) -> str:
+    """A scalar as a run's TOML writes it (`true`, `0.1`, `"rolling"`), for tables that
+    name an option's values the way a user sets them."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    return str(value)
 
 
 class _rekeyed:

@@ -41,7 +41,7 @@ from runs import figures as figs
 from runs import plots
 from runs.atomic import WriteError, replace_atomically, write_text_atomically
 from runs.checkpoint import read_state
-from runs.config import RunConfig
+from runs.config import RunConfig, toml_value
 from runs.figures import Absent, FigureOptions, RunFileError, RunFolder
 from runs.metrics import read_metrics
 from runs.outcomes import Outcome, assess, outcome_numbers
@@ -227,7 +227,7 @@ def sensitivity_table(results: list[dict]) -> str:
         [
             _e(r["name"]),
             f"<code>{_e(r['option'])}</code>",
-            _e(", ".join(str(p["value"]) for p in r["per_value"])),
+            _e(", ".join(toml_value(p["value"]) for p in r["per_value"])),
             _e(r["statement"]),
             "holds" if r["holds"] else '<span class="no">does not hold</span>',
             _e(r["why"]),

@@ -372,7 +372,8 @@ def test_the_sensitivity_table(tmp_path):
     assert found[0] == ["analysis", "option", "values", "the paper", "here", "why"]
     assert [r[0] for r in found[1:]] == ["density", "capsule"]
     assert [r[4] for r in found[1:]] == ["does not hold", "holds"]
-    assert found[2][2] == "False, True"
+    # The values as a run's TOML spells them.
+    assert [r[2] for r in found[1:]] == ['"cubic", "linear"', "false, true"]
     path.write_text(json.dumps([{"name": "density"}]))
     with pytest.raises(report.ReportError, match=r"^--sensitivity .*missing: \['holds'"):
         report.read_sensitivity(path)

@@ -1,0 +1,46 @@
+"""benchmarks/convergence.py's judgement of a sweep: the observed order, the 5 % test
+and a sweep whose finest case ran only some of the runs."""
+
+import math
+
+import pytest
+
+from benchmarks.convergence import observed_order, summarise
+
+
+def case(numbers, verdicts=None):
+    return {"numbers": numbers, "verdicts": verdicts or {}}
+
+
+def test_observed_order_of_a_first_and_a_second_order_sequence():
+    h = [0.4, 0.2, 0.1]
+    assert observed_order([1 + x for x in h]) == pytest.approx(1.0)
+    assert observed_order([1 + x**2 for x in h]) == pytest.approx(2.0)
+    # Changes of both signs have no order.
+    assert observed_order([1.0, 1.1, 1.05]) is None
+
+
+def test_a_number_is_judged_against_the_finest_case_that_has_it():
+    """The last case ran the hinge only (--runs): the ball and socket's number is
+    judged against the case before, and the hinge's against the last."""
+    sweep = [
+        case({"hinge_x_um": 10.0, "ball_y_per_mm": -1.40}, {"hinge holds": True}),
+        case({"hinge_x_um": 12.0, "ball_y_per_mm": -1.30}, {"hinge holds": False}),
+        case({"hinge_x_um": 13.0}, {"hinge holds": False}),
+    ]
+    s = summarise(sweep)
+    hinge, ball = s["numbers"]["hinge_x_um"], s["numbers"]["ball_y_per_mm"]
+    # 10 and 12 are 3 and 1 um from 13: past both 5 % (0.65 um) and the 0.5 um floor.
+    assert hinge["within_5pc"] == [False, False, True]
+    assert hinge["change_finest"] == pytest.approx(1.0)
+    assert hinge["order"] == pytest.approx(math.log2(2.0 / 1.0))
+    assert ball["values"] == [-1.40, -1.30, None]
+    assert ball["within_5pc"] == [False, True, False]
+    assert ball["change_finest"] == pytest.approx(0.10)
+    # The two finest cases agree: a verdict, not unresolved.
+    assert s["verdicts"]["hinge holds"]["verdict"] == "does not hold"
+
+
+def test_a_verdict_that_flips_between_the_two_finest_is_unresolved():
+    sweep = [case({}, {"v": False}), case({}, {"v": False}), case({}, {"v": True})]
+    assert summarise(sweep)["verdicts"]["v"]["verdict"] == "unresolved"

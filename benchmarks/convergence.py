@@ -210,7 +210,7 @@ def markdown(dim: int, meshes: list[dict], steps: list[dict]) -> str:
         ]
         for key, s in summary["numbers"].items():
             cells = [
-                ("-" if v is None else f"{v:.4g}") + ("" if ok else " *")
+                "-" if v is None else f"{v:.4g}" + ("" if ok else " *")
                 for v, ok in zip(s["values"], s["within_5pc"])
             ]
             order = "-" if s["order"] is None else f"{s['order']:.2f}"
@@ -236,7 +236,10 @@ def markdown(dim: int, meshes: list[dict], steps: list[dict]) -> str:
         ]
         for name in dict.fromkeys(n for c in sweep for n in [*c["wall_s"], *c["stopped"]]):
             cells = [
-                f"{c['wall_s'][name]:.0f}" if name in c["wall_s"] else "stopped" for c in sweep
+                f"{c['wall_s'][name]:.0f}"
+                if name in c["wall_s"]
+                else ("stopped" if name in c["stopped"] else "not run")
+                for c in sweep
             ]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         for c in sweep:

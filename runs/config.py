@@ -59,6 +59,7 @@ from models.validation import (
     positive,
     whole,
 )
+from runs.sandbox import out_of_reach
 from solvers.contact import ContactParameters
 from solvers.linear import LinearSolverParameters
 
@@ -390,14 +391,23 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
     if not isinstance(start, str) or start not in poses:
         _fail("geometry.start_pose", start, f"a name from [poses]: {sorted(poses)}")
 
-    # The containment of the joint in its capsule is checked here, in every pose,
-    # and again where a joint is meshed (models.create_mesh).
+    # The geometry is checked in the rest pose and each pose's angles in the joint under
+    # the pose's own key: an angle out of the joint's range is the pose's, not the
+    # geometry's, even in the start pose. The containment of the joint in its capsule
+    # is checked here, in every pose, and again where a joint is meshed
+    # (models.create_mesh).
     with _rekeyed("geometry."):
-        joint = _joint(geometry, poses[start])
-        check_contained(joint)
+        rest = _joint(geometry, Pose())
+    posed = {}
     for pose_name, p in poses.items():
         with _rekeyed(f"poses.{pose_name}."):
-            check_contained(joint.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg))
+            posed[pose_name] = rest.replace(sagittal_deg=p.sagittal_deg, frontal_deg=p.frontal_deg)
+    joint = posed[start]
+    with _rekeyed("geometry."):
+        check_contained(joint)
+    for pose_name, j in posed.items():
+        with _rekeyed(f"poses.{pose_name}."):
+            check_contained(j)
 
     growth_table = _only(
         "growth", data.get("growth", {}), {f.name for f in dataclasses.fields(Growth)}
@@ -511,6 +521,9 @@ def load(name_or_path: str | pathlib.Path) -> RunConfig:
     if not path.suffix:
         path = RUNS_FOLDER / f"{path}.toml"
     if not path.is_file():
+        why = out_of_reach(path)
+        if why is not None:
+            raise ConfigError(f"configuration {str(name_or_path)!r} cannot be read: {why}")
         known = sorted(p.stem for p in RUNS_FOLDER.glob("*.toml"))
         raise ConfigError(
             f"configuration {str(name_or_path)!r} not found: allowed a path or one of {known}"

@@ -1,6 +1,7 @@
 """Run configurations: every shipped file loads; bad values name key, value and range."""
 
 import copy
+import dataclasses
 import pathlib
 import re
 import tomllib
@@ -76,6 +77,11 @@ def edit(path, value):
         (("geometry", "start_pose"), "30", "geometry.start_pose"),
         (("geometry", "colour"), "red", "geometry.colour"),
         (("poses", "120"), {"sagittal_deg": 170.0}, "poses.120.sagittal_deg"),
+        # The start pose's angles are the pose's, not the geometry's.
+        (("poses", "45"), {"sagittal_deg": 1e300}, "poses.45.sagittal_deg"),
+        (("poses", "45"), {"sagittal_deg": float("nan")}, "poses.45.sagittal_deg"),
+        (("poses", "45"), {"sagittal_deg": float("-inf")}, "poses.45.sagittal_deg"),
+        (("poses", "45"), {"frontal_deg": 10.0}, "poses.45.frontal_deg"),
         (("poses", "90"), {"sagittal_deg": "ninety"}, "poses.90.sagittal_deg"),
         (("phases",), [], "phases"),
         (("phases", 0, "kind"), "isometric", "phases[0].kind"),
@@ -133,6 +139,30 @@ def edit(path, value):
 def test_bad_values_name_key_value_and_range(path, value, key):
     with pytest.raises(ConfigError, match=rf"^{re.escape(key)} = .* allowed "):
         config.parse(edit(path, value))
+
+
+def _table_keys():
+    """Every key of the [growth], [loading] and [solver.*] tables, as (table path, key)."""
+    yield from ((("growth",), f.name) for f in dataclasses.fields(config.Growth))
+    yield from ((("loading",), k) for k in ("indentation_mm", "pivot", "direction"))
+    for name, keys in config.SOLVER_KEYS.items():
+        yield from ((("solver", name), k) for k in sorted(keys))
+
+
+@pytest.mark.parametrize(
+    "table, key", list(_table_keys()), ids=lambda v: ".".join(v) if isinstance(v, tuple) else v
+)
+def test_every_table_key_names_itself(table, key):
+    """A value of the wrong type under each key of the reference is refused under
+    that key's whole path (a string where a number, a choice or a flag belongs)."""
+    data = copy.deepcopy(base())
+    node = data
+    for part in table:
+        node = node.setdefault(part, {})
+    node[key] = "not-a-value"
+    path = ".".join((*table, key))
+    with pytest.raises(ConfigError, match=rf"^{re.escape(path)} = .* allowed "):
+        config.parse(data)
 
 
 def test_a_direction_that_cannot_press_names_the_pose():

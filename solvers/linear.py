@@ -81,6 +81,29 @@ _DEFAULTS = {
 }
 
 
+# PETSc (3.20 on) takes the dot products of one vector with several (VecMDot: the
+# null-space projections, GMRES's orthogonalisation) and their combination (VecMAXPY)
+# as BLAS gemv calls, whose order of summation in OpenBLAS follows where the vectors
+# sit in memory: a null-space projection of the same vector by the same modes came out
+# 7e-18 apart from one allocation to the next, the Krylov solves carried that to the
+# tenth digit of a run's numbers, and a resumed run, whose heap is laid out otherwise,
+# differed from an uninterrupted one (tests/test_simulate.py). PETSc's own loops sum in
+# a fixed order. Set once for the process, before any solver; an option the user gave
+# on the command line wins.
+REPRODUCIBLE_VECTOR_OPTIONS = {"vec_mdot_use_gemv": "false", "vec_maxpy_use_gemv": "false"}
+
+
+def use_reproducible_vector_kernels() -> None:
+    """Have PETSc sum multi-vector products in a fixed order (see above)."""
+    options = PETSc.Options()
+    for key, value in REPRODUCIBLE_VECTOR_OPTIONS.items():
+        if not options.hasName(key):
+            options[key] = value
+
+
+use_reproducible_vector_kernels()
+
+
 @dataclass(frozen=True)
 class LinearSolverParameters:
     """method: "auto" ("pmg" for 2D spaces of degree >= 2, "gamg" otherwise), or one of METHODS.

@@ -2,39 +2,48 @@
 #   make run   the main job on 2 MPI ranks: the joint meshes and pictures, the 2D
 #              paper runs at the paper's biological share (resuming if stopped), their report
 #   make test  the linter (ruff, env/lint), then the test suite, serially and on 2 MPI ranks
-# Other simulations: make simulate CONFIG=paralysis-2d (a name from runs/ or a path).
+# Other simulations: make simulate CONFIG=paralysis-2d (a name from runs/ or a path), then
+#              the report of that run, $(OUT)/$(RUN)/report.html and report.png; RUN is the
+#              run's name, which is its file's as in runs/ (RUN=<name> for another).
 # make report: the HTML report of the runs in $(OUT): $(OUT)/index.html (with the table of
-#              the sensitivity analyses of benchmarks/results/sensitivity-2d.json) and
-#              $(OUT)/<run>/report.html (docs/report.md).
+#              the sensitivity analyses of benchmarks/results/sensitivity-2d.json),
+#              $(OUT)/<run>/report.html and, of a finished run, report.png (docs/report.md).
+# The simulations (runs.simulate) compute and write their results only; `main` and
+# `simulate` call the report (runs.report) once they are done.
 # PYTEST_ARGS passes options to pytest, e.g. make test PYTEST_ARGS="-k hertz".
 
 RANKS ?= 2
 PYTEST_ARGS ?=
 OUT ?= out
 CONFIG ?= hinge-2d-share80
+RUN ?= $(basename $(notdir $(CONFIG)))
 # The main job: biological-only growth and the paper's joints, with a visible mechanical part.
 MAIN ?= biological-2d hinge-2d-share80 ball_and_socket-2d-share80 paralysis-2d-share80
+REPORT = env/run mpirun -n $(RANKS) python3 -m runs.report
+SENSITIVITY = --sensitivity benchmarks/results/sensitivity-2d.json
 
 .PHONY: setup run test lint meshes main simulate report
 
 setup:
 	@env/setup
 
-run: setup meshes main report
+run: setup meshes main
 
 main: setup
 	for c in $(MAIN); do \
 	  env/run mpirun -n $(RANKS) python3 -m runs.simulate $$c --out $(OUT) --resume || exit 1; \
 	done
+	$(REPORT) $(OUT) $(SENSITIVITY)
 
 simulate: setup
 	env/run mpirun -n $(RANKS) python3 -m runs.simulate $(CONFIG) --out $(OUT) --resume
+	$(REPORT) $(OUT)/$(RUN)
 
 meshes: setup
-	env/run mpirun -n $(RANKS) python3 -m runs.mesh_gallery --out $(OUT)/meshes
+	env/run mpirun -n $(RANKS) python3 -m runs.report.mesh_gallery --out $(OUT)/meshes
 
 report: setup
-	env/run mpirun -n $(RANKS) python3 -m runs.report $(OUT) --sensitivity benchmarks/results/sensitivity-2d.json
+	$(REPORT) $(OUT) $(SENSITIVITY)
 
 lint:
 	env/lint check .

@@ -5,10 +5,10 @@
 
 The hinge of runs/hinge-2d-share80.toml and runs/hinge-3d-share80.toml on its
 first mesh (the shipped level), each pose loaded as a run loads it
-(runs.simulate.load_pose) without the capsule and with it, alternately, in one
-process: the ratio of the two wall times is the capsule's cost. The time with
-the capsule includes meshing it about the rudiments (models/capsule.py), which
-is also timed alone. Reported per pose: wall times, active-set and Krylov
+(solvers.joint_pose.load_pose) without the capsule and with it, alternately, in
+one process: the ratio of the two wall times is the capsule's cost. The time
+with the capsule includes meshing it about the rudiments (models/capsule.py),
+which is also timed alone. Reported per pose: wall times, active-set and Krylov
 iterations, the rudiments' contact force, the capsule's force, sigma_h near the
 contact, and the cells of the pose's mesh. Run alone on the machine.
 """
@@ -29,8 +29,9 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import models  # noqa: E402
 from models.capsule import capsule_about  # noqa: E402
 from runs.config import load  # noqa: E402
-from runs.simulate import code_version, into_pose, load_pose  # noqa: E402
+from runs.simulate import code_version  # noqa: E402
 from runs.zones import initial_mesh  # noqa: E402
+from solvers.joint_pose import into_pose, load_pose  # noqa: E402
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results"
 
@@ -51,7 +52,7 @@ def measure(name: str, poses: list[str], comm: MPI.Comm) -> list[dict]:
         for label, c in (("without", plain), ("with", capsule)):
             comm.barrier()
             t0 = time.perf_counter()
-            p = load_pose(jm, c, pose, f"{name} {pose}")
+            p = load_pose(jm, c.joint, c.joint_at(pose), c.loading, c.solver, f"{name} {pose}")
             row[f"{label}_s"] = comm.allreduce(time.perf_counter() - t0, op=MPI.MAX)
             row[f"{label}_force_mN"] = p.force_mN
             row[f"{label}_peak_contact_kPa"] = 1e3 * p.peak_contact_MPa
@@ -60,7 +61,7 @@ def measure(name: str, poses: list[str], comm: MPI.Comm) -> list[dict]:
             row[f"{label}_krylov_iterations"] = p.krylov_iterations
         row["capsule_force_mN"] = p.capsule_force_mN
         x0 = jm.mesh.geometry.x.copy()
-        direction = into_pose(jm, capsule, pose)
+        direction = into_pose(jm, capsule.joint, capsule.joint_at(pose))
         comm.barrier()
         t0 = time.perf_counter()
         pose_mesh = capsule_about(jm, capsule.joint_at(pose), direction)

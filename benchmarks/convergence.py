@@ -15,7 +15,7 @@ then judged against the finest case that has it.
 
 Each simulation writes into OUT/<case>/<run>/ and resumes there, so a stopped
 study goes on where it stopped; a finished one is read back. The outcome
-numbers (runs/outcomes.py) of every case go to
+numbers (runs/measures/outcomes.py) of every case go to
 benchmarks/results/convergence-<dim>d.json and .md: per level, the change
 between the two finest levels, the observed order of convergence from the
 three finest, and whether each paper verdict holds, flips or is unresolved
@@ -36,8 +36,8 @@ from mpi4py import MPI
 import models
 from runs import checkpoint
 from runs import config as run_config
+from runs.measures.outcomes import assess, outcome_numbers
 from runs.metrics import read_metrics
-from runs.outcomes import assess, outcome_numbers
 from runs.simulate import RunError, run
 
 RUNS = {

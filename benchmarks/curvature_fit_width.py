@@ -5,7 +5,7 @@
 Reads the final meshes (checkpoint/step-0010.msh) of the biological-only and
 the hinge runs of every case of a convergence study (benchmarks/convergence.py)
 and measures the distal midline curvature and depth again with local fits of
-several widths (runs/profiles.py, `fit_width_fraction` of the rudiment
+several widths (runs/measures/profiles.py, `fit_width_fraction` of the rudiment
 radius). Writes, per case, the change of each from biological-only growth to
 benchmarks/results/curvature-fit-width.md: whether the curvature change
 settles with the mesh and the sub-step at some fit width, without re-running
@@ -24,8 +24,8 @@ from models import Body
 from models.tags import ARTICULAR
 from runs import checkpoint
 from runs.config import load
-from runs.morphometrics import far_end_centre
-from runs.profiles import ProfileParameters, surface_profile
+from runs.measures.morphometrics import far_end_centre
+from runs.measures.profiles import ProfileParameters, surface_profile
 
 FRACTIONS = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5)
 RUNS = ("biological-2d", "hinge-2d-share80")

@@ -16,10 +16,10 @@ whose poses a combination cannot press is not run, and the table says why
 
 Every finished combination found under OUT goes into
 benchmarks/results/interpretations-2d.md and .json: one row per combination,
-one column per finding of the paper (runs/outcomes.py), each cell the verdict
-with its margin. interpretations-2d.png draws the final sagittal profile of
-each run of each combination against biological-only growth (its outward
-height minus biological-only's, um, along the section).
+one column per finding of the paper (runs/measures/outcomes.py), each cell the
+verdict with its margin. interpretations-2d.png draws the final sagittal
+profile of each run of each combination against biological-only growth (its
+outward height minus biological-only's, um, along the section).
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from models.parameters import DIRECTIONS, PIVOTS
 from runs import checkpoint
 from runs import config as run_config
 from runs.batch import finished, run_within_guard
+from runs.measures.outcomes import assess
 from runs.metrics import read_metrics
-from runs.outcomes import assess
 from runs.simulate import RunError
 
 BIOLOGICAL = "biological-2d"

@@ -6,10 +6,10 @@
 Each [[analysis]] of the file (runs/sensitivity/paper.toml says how to write
 one) runs its runs and its biological-only reference at every value of its
 option, into OUT/<analysis>/<value>/<run>/, resuming; a finished run is read
-back. From each value's runs it takes the shape numbers of runs/outcomes.py
-(every midline depth's change from biological-only growth at the same value,
-and the hinge's posterior/anterior growth ratio less 1) and the paper's
-verdicts, and judges the analysis's statement. The table goes to
+back. From each value's runs it takes the shape numbers of
+runs/measures/outcomes.py (every midline depth's change from biological-only
+growth at the same value, and the hinge's posterior/anterior growth ratio less
+1) and the paper's verdicts, and judges the analysis's statement. The table goes to
 benchmarks/results/sensitivity-2d.md and .json, and each analysis's alone
 to sensitivity-2d-<name>.md.
 """
@@ -25,7 +25,7 @@ from mpi4py import MPI
 
 from runs import config as run_config
 from runs.batch import run_within_guard
-from runs.outcomes import assess, outcome_numbers
+from runs.measures.outcomes import assess, outcome_numbers
 
 # What a verdict must clear to count (docs/convergence.md): a depth, a ratio.
 TOLERANCE = {"um": 0.5, "1": 0.005}
@@ -164,7 +164,7 @@ def markdown(results: list[dict]) -> str:
         lines.append("")
         if r.get("every_number"):
             lines += [
-                "Every outcome number (runs/outcomes.py: depths in um, forces of the last "
+                "Every outcome number (runs/measures/outcomes.py: depths in um, forces of the last "
                 "step in mN, sigma_h near the contact on the first step in kPa):",
                 "",
                 header + " |",

@@ -5,7 +5,7 @@
     env/run python3 benchmarks/tables.py suite LOG [--commit C]
     # then: env/run python3 benchmarks/docs.py
 
-- meshes: the summary.csv of a mesh gallery (`runs.mesh_gallery`, part of
+- meshes: the summary.csv of a mesh gallery (`runs.report.mesh_gallery`, part of
   `make run`) becomes benchmarks/results/meshes.md (the CSV is kept beside it);
 - simulations: every benchmarks/results/simulation-*.json of
   benchmarks/simulation.py becomes benchmarks/results/simulations.md;

@@ -5,4 +5,5 @@
 - eigenstrain: the growth displacement of the free bodies for eps_g.
 - warp: move the mesh by it; mean-ratio quality and the remesh decision.
 - realign: put the grown rudiments back in their loading place.
+- step: the growth of one sub-step, from the rates to the grown, realigned mesh.
 """

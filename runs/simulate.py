@@ -5,16 +5,21 @@
 One growth step:
 1. for each pose of the step's phase: turn the distal rudiment into the pose,
    bring it along its axis to first touch, press it 10 um further, solve the
-   contact problem and keep sigma_h at the nodes; put the rudiment back;
+   contact problem and keep sigma_h at the nodes; put the rudiment back
+   (solvers/joint_pose.py);
 2. growth rate per node from the chondrocyte density and the mean sigma_h;
 3. grow: isotropic eigenstrain, free bodies; warp the mesh;
-4. realign the rudiments; remesh when the element quality falls too low;
-5. measure the shape, write fields, metrics and a checkpoint.
+4. realign the rudiments (2-4: growth/step.py); remesh when the element
+   quality falls too low;
+5. measure the shape (runs/measures/), write fields, metrics and a checkpoint.
 
 The output folder holds config.toml and versions.json (what ran), metrics.csv
 (one row a step), fields/step-NNNN/ (XDMF for ParaView), checkpoint/ and
 state.json. Each step starts from the checkpoint on disk, so `--resume`
-after an interruption computes what an uninterrupted run does.
+after an interruption computes what an uninterrupted run does. The driver
+presents nothing: a run's report, report.png included, is runs/report/
+(`python3 -m runs.report`), which `make main` and `make simulate` call once
+the runs are done.
 
 A bad configuration, a failed solve, a missing or unreadable checkpoint and a
 Gmsh failure stop the run with `error: ...` and exit code 2 on every rank:
@@ -33,40 +38,36 @@ import subprocess
 import sys
 import time
 import traceback
-from dataclasses import dataclass
 
 import dolfinx
 import numpy as np
 import ufl
 from mpi4py import MPI
-from scipy.spatial import cKDTree
 
 import models
 from growth.density import DensityParameters, set_density
-from growth.eigenstrain import GrowthProblem
 from growth.law import (
     GrowthLawParameters,
     Phase,
     biological_share,
     growth_rates,
 )
-from growth.realign import approach_distance, realign
-from growth.warp import mean_ratio, orientation, warp
-from models import Body, MeshError, ParameterError, Surface
-from models.capsule import capsule_about, rudiment_values
-from models.layout import load_direction, pose_motion
+from growth.realign import approach_distance
+from growth.step import IncrementAboveBound, InvertedCells, grow, rates_within_bound
+from models import Body, MeshError, ParameterError
+from models.layout import load_direction
 from models.parallel import on_rank
-from models.rigid import body_nodes, move, surface_vertices
-from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS, SURFACES_OF
-from runs import checkpoint, report
+from models.rigid import body_nodes
+from models.tags import RUDIMENTS
+from runs import checkpoint
 from runs.atomic import WriteError, replace_atomically, write_text_atomically
 from runs.config import RunConfig, load
+from runs.measures.morphometrics import far_end_centre, rudiment_shape
 from runs.metrics import columns, read_metrics, write_metrics, write_profiles
-from runs.morphometrics import far_end_centre, rudiment_shape
 from runs.zones import initial_mesh, remesh_run, rudiments_only
-from solvers.contact import ActiveSetError, ContactSolver
+from solvers.contact import ActiveSetError
+from solvers.joint_pose import PoseError, load_pose
 from solvers.linear import KrylovError
-from solvers.loading import bring_into_contact
 
 
 class RunError(RuntimeError):
@@ -84,162 +85,6 @@ class GrowthIncrementError(RunError):
 
 # What stops a run with `error: ...` and exit code 2: each is raised on every rank alike.
 NAMED_ERRORS = (ParameterError, RunError, MeshError, checkpoint.CheckpointError, WriteError)
-
-
-@dataclass
-class Pose:
-    """What one load pose of one step gave. Peaks are the largest compression
-    -sigma_h (MPa) at the nodes: anywhere, within `near_mm` of the pressed
-    contact facets, and within `near_mm` of the clamped and loaded ends (where
-    the fixed boundary condition concentrates stress, the paper's Fig. 2)."""
-
-    sigma_h: np.ndarray  # P1 nodal values, MPa
-    force_mN: float
-    peak_compression_MPa: float
-    peak_contact_MPa: float
-    peak_support_MPa: float
-    contact_area_mm2: float
-    active_set_iterations: int
-    krylov_iterations: int
-    capsule_force_mN: float = 0.0  # on the capsule from both rudiments
-
-
-# The pairs of a pose: the rudiments' own first (its touch sets the indentation), then
-# the capsule's inner surface on each rudiment; the held surfaces, the capsule's last.
-CONTACT_PAIRS = [
-    (Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT),
-    (Surface.CAPSULE_INNER, SURFACES_OF[Body.PROXIMAL]),
-    (Surface.CAPSULE_INNER, SURFACES_OF[Body.DISTAL]),
-]
-FIXED = (FAR_END[Body.PROXIMAL], Surface.CAPSULE_OUTER)
-BODIES = (*RUDIMENTS, Body.CAPSULE)
-
-PEAK_BAND_OF_RADIUS = 0.25  # near_mm of Pose, in rudiment radii
-
-
-def _peak_near(sigma_h: dolfinx.fem.Function, points: np.ndarray, near_mm: float) -> float:
-    """Largest compression at the owned nodes within near_mm of any of `points`
-    (the same on every rank), on every rank; 0 where none is near."""
-    comm = sigma_h.function_space.mesh.comm
-    n_owned = sigma_h.function_space.dofmap.index_map.size_local
-    if len(points) == 0:
-        return 0.0
-    x = sigma_h.function_space.tabulate_dof_coordinates()[:n_owned, : points.shape[1]]
-    distance, _ = cKDTree(points).query(x, distance_upper_bound=near_mm)
-    near = sigma_h.x.array[:n_owned][np.isfinite(distance)]
-    return -comm.allreduce(float(near.min(initial=0.0)), op=MPI.MIN)
-
-
-def into_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str = "") -> np.ndarray:
-    """Turn the distal rudiment of `jm` (in the start pose) into `pose` and bring it
-    along the pose's load direction to first touch; that direction.
-
-    Raises:
-        RunError: on every rank, naming `label`, if the grown rudiments no longer meet
-            along the direction (a pose that could be pressed at the start, say, whose
-            contact the growth has turned away).
-    """
-    mesh = jm.mesh
-    Q, t = pose_motion(config.joint, config.joint_at(pose))
-    move(mesh, body_nodes(mesh, jm.cell_tags, Body.DISTAL), Q, t)
-    direction = load_direction(config.joint_at(pose))
-    try:
-        bring_into_contact(
-            mesh,
-            jm.cell_tags,
-            jm.facet_tags,
-            Body.DISTAL,
-            Surface.DISTAL_ARTICULAR,
-            PROXIMAL_CONTACT,
-            direction,
-        )
-    except ValueError as error:  # the same on every rank: the surfaces are gathered
-        k = config.joint.kinematics
-        raise RunError(
-            f"{label}: pressed along {np.round(direction, 4).tolist()} (loading.direction = "
-            f"{k.direction!r}, loading.pivot = {k.pivot!r}), the distal rudiment no longer "
-            f"meets the proximal one in its grown shape: the pose cannot be loaded ({error})"
-        ) from error
-    return direction
-
-
-def load_pose(jm: models.JointMesh, config: RunConfig, pose: str, label: str) -> Pose:
-    """Solve the contact problem of one pose with the run's solver parameters; the
-    mesh is left as it was.
-
-    Args:
-        jm: the joint's mesh, in the start pose.
-        config: the run.
-        pose: the name of the pose.
-        label: names the pose in errors.
-
-    Returns:
-        What the pose gave.
-    """
-    mesh = jm.mesh
-    x0 = mesh.geometry.x.copy()
-    try:
-        direction = into_pose(jm, config, pose, label)
-        capsule = None
-        if config.joint.capsule is not None:
-            capsule = capsule_about(jm, config.joint_at(pose), direction)
-        solved = capsule.jm if capsule is not None else jm
-        solver = ContactSolver(
-            solved.mesh,
-            solved.cell_tags,
-            solved.facet_tags,
-            {b: models.CAPSULE_TISSUE if b == Body.CAPSULE else models.CARTILAGE for b in BODIES},
-            CONTACT_PAIRS[: 1 if capsule is None else None],
-            FIXED[: 1 if capsule is None else None],
-            FAR_END[Body.DISTAL],
-            parameters=config.solver.contact,
-            linear_parameters=config.solver.linear,
-        )
-        try:
-            # The capsule touches the rudiments from the start: the indentation is
-            # measured from the rudiments' own touch, pair 0.
-            result = solver.solve_past_touch(
-                direction, config.loading.indentation_mm, label=label, pairs=(0,)
-            )
-            rudiment_pair = solver.pairs.pair == 0
-        except (ActiveSetError, KrylovError) as error:
-            # Raised on every rank alike (their tests are on reduced values): the run can stop
-            # cleanly, with the steps already written kept for a resume.
-            raise RunError(str(error)) from error
-        finally:
-            solver.destroy()
-        if not result.pair_areas_mm2[0] > 0:
-            # The indentation is imposed: no contact means the bodies passed through each
-            # other unseen (a contact zone narrower than the spacing of the quadrature points).
-            raise RunError(
-                f"{label}: no contact found after pressing {config.loading.indentation_mm} mm past "
-                "first touch; the contact zone falls between the contact points: refine the mesh "
-                f"(geometry.mesh, now {config.joint.mesh.size_mm} mm)"
-            )
-        sigma_h = result.sigma_h
-        if capsule is not None:
-            sigma_h = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, ("Lagrange", 1)))
-            sigma_h.x.array[:] = rudiment_values(capsule, result.sigma_h, sigma_h.function_space)
-        sigma = sigma_h.x.array.copy()
-        n_owned = sigma_h.function_space.dofmap.index_map.size_local
-        peak = -mesh.comm.allreduce(float(sigma[:n_owned].min(initial=0.0)), op=MPI.MIN)
-        near_mm = PEAK_BAND_OF_RADIUS * config.joint.rudiment.radius_mm
-        pressed = result.pressure_mpa > 0
-        pressed = np.concatenate(mesh.comm.allgather(solver.pairs.centre[pressed & rudiment_pair]))
-        ends = support_points(jm)
-        return Pose(
-            sigma,
-            1e3 * float(np.linalg.norm(result.pair_forces[0])),
-            peak,
-            _peak_near(sigma_h, pressed, near_mm),
-            _peak_near(sigma_h, ends, near_mm),
-            float(result.pair_areas_mm2[0]),
-            result.active_set_iterations,
-            int(sum(result.krylov_iterations)),
-            1e3 * float(np.linalg.norm(result.pair_forces[1:].sum(axis=0))),
-        )
-    finally:
-        mesh.geometry.x[:] = x0
 
 
 def current_frame(
@@ -294,12 +139,6 @@ def density_field(
         apex, axis, length = current_frame(jm, body, frames0[body])
         set_density(cd, jm.cell_tags, int(body), apex, axis, length, params)
     return cd
-
-
-def support_points(jm: models.JointMesh) -> np.ndarray:
-    """The vertices of the clamped and loaded ends, the same on every rank."""
-    ends = surface_vertices(jm.mesh, jm.facet_tags, tuple(FAR_END.values()))
-    return ends.reshape(-1, jm.mesh.geometry.dim)
 
 
 def stimulated_nodes(
@@ -577,7 +416,19 @@ def run(
 
         poses = {}
         for name in phase.poses:
-            poses[name] = load_pose(jm, config, name, label=f"{where} pose {name}")
+            try:
+                poses[name] = load_pose(
+                    jm,
+                    config.joint,
+                    config.joint_at(name),
+                    config.loading,
+                    config.solver,
+                    f"{where} pose {name}",
+                )
+            except (PoseError, ActiveSetError, KrylovError) as error:
+                # Raised on every rank alike (the solvers' tests are on reduced values): the
+                # run can stop cleanly, with the steps already written kept for a resume.
+                raise RunError(str(error)) from error
             p = poses[name]
             row.update(
                 {
@@ -612,17 +463,19 @@ def run(
             law, weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa)
         )
         row["weight_per_MPa"] = law.weight_per_MPa
-        rates = growth_rates(cd, sigmas, kind, law, stimulated)
-        increment = largest_increment(rates.strain, jm.cell_tags)
-        row["max_strain_increment"] = increment
-        if increment > config.growth.max_strain_increment:
-            needed = math.ceil(n * increment / config.growth.max_strain_increment)
+        try:
+            rates, increment = rates_within_bound(
+                cd, sigmas, kind, law, stimulated, jm.cell_tags, config.growth.max_strain_increment
+            )
+        except IncrementAboveBound as above:
+            needed = math.ceil(n * above.increment / config.growth.max_strain_increment)
             raise GrowthIncrementError(
-                f"{where}: the largest nodal growth-strain increment is {increment:.3g}, above "
-                f"growth.max_strain_increment = {config.growth.max_strain_increment}; "
+                f"{where}: the largest nodal growth-strain increment is {above.increment:.3g}, "
+                f"above growth.max_strain_increment = {config.growth.max_strain_increment}; "
                 f"growth.substeps = {needed} (now {n}) would keep it under the bound",
                 needed,
-            )
+            ) from above
+        row["max_strain_increment"] = increment
         for body in RUDIMENTS:
             row[f"{body.name.lower()}_biological_share"] = biological_share(
                 rates, jm.cell_tags, int(body)
@@ -643,34 +496,17 @@ def run(
         output_s = time.perf_counter() - output_started
 
         growth_started = time.perf_counter()
-        problem = GrowthProblem(
-            jm.mesh, jm.cell_tags, rates.strain, bodies=RUDIMENTS, params=config.solver.growth
-        )
         try:
-            u = problem.solve()
+            worst = grow(
+                jm, rates.strain, config.solver.growth, rest_direction, state["rest_approach_mm"]
+            )
         except KrylovError as error:
             raise RunError(f"{where}: growth solve: {error}") from error
-        finally:
-            problem.destroy()
-        reference = jm.mesh.geometry.x.copy()
-        reference_orientation = orientation(jm.mesh)
-        warp(jm.mesh, u)
-        realign(
-            jm.mesh,
-            jm.cell_tags,
-            jm.facet_tags,
-            reference,
-            rest_direction,
-            state["rest_approach_mm"],
-        )
-        quality_now = mean_ratio(jm.mesh, reference_orientation)
-        worst = comm.allreduce(float(quality_now.min(initial=1.0)), op=MPI.MIN)
-        if worst <= 0:
-            inverted = comm.allreduce(int(np.count_nonzero(quality_now <= 0)), op=MPI.SUM)
+        except InvertedCells as error:
             raise RunError(
-                f"{where}: the growth inverted {inverted} cells (largest growth-strain "
+                f"{where}: the growth inverted {error.inverted} cells (largest growth-strain "
                 f"increment {increment:.3g}): raise growth.substeps (now {n})"
-            )
+            ) from error
         growth_s = time.perf_counter() - growth_started
 
         remesh_started = time.perf_counter()
@@ -733,21 +569,7 @@ def run(
                 f"{row['wall_s']:.1f} s",
                 flush=True,
             )
-    if state["completed_steps"] == config.steps:
-        report.write(out, config, comm)
     return read_metrics(metrics_path)
-
-
-def largest_increment(strain: dolfinx.fem.Function, cell_tags: dolfinx.mesh.MeshTags) -> float:
-    """max |eps_g| over the rudiments' nodes, on every rank."""
-    mesh = strain.function_space.mesh
-    dofs = np.unique(
-        np.concatenate(
-            [strain.function_space.dofmap.list[cell_tags.find(int(b))].ravel() for b in RUDIMENTS]
-        )
-    )
-    local = float(np.abs(strain.x.array[dofs]).max(initial=0.0))
-    return mesh.comm.allreduce(local, op=MPI.MAX)
 
 
 def with_mesh_level(config: RunConfig, level: str) -> RunConfig:

@@ -1,6 +1,6 @@
 """The synovial capsule meshed about the rudiments in a pose (models/capsule.py), and
-run in the mechanics (runs/simulate.py): its mesh, its contact, 1 against 2 ranks,
-and a run with it."""
+run in the mechanics (solvers/joint_pose.py, runs/simulate.py): its mesh, its contact,
+1 against 2 ranks, and a run with it."""
 
 import dataclasses
 
@@ -17,8 +17,9 @@ from models.rigid import surface_vertices
 from models.tags import RUDIMENTS, SURFACES_OF, Body, Surface
 from runs import checkpoint
 from runs import config as run_config
-from runs.simulate import into_pose, load_pose, run
+from runs.simulate import run
 from runs.zones import initial_mesh
+from solvers.joint_pose import into_pose, load_pose
 
 POSES = {"45": {"sagittal_deg": 45.0}, "90": {"sagittal_deg": 90.0}}
 
@@ -45,7 +46,7 @@ def posed(config, comm, pose="90"):
     """The run's first mesh with the distal rudiment in `pose` at first touch, and the
     pose's load direction."""
     jm = initial_mesh(config, comm)
-    return jm, into_pose(jm, config, pose)
+    return jm, into_pose(jm, config.joint, config.joint_at(pose))
 
 
 @pytest.fixture(scope="module", params=[2, 3], ids=["2d", "3d"])
@@ -54,6 +55,11 @@ def pose_mesh(request):
     config = configuration(dim=request.param)
     jm, direction = posed(config, comm)
     return config, jm, capsule_about(jm, config.joint_at("90"), direction)
+
+
+def loaded(jm, config, pose):
+    """The pose of the run `config` loaded as the run loads it (runs/simulate.py)."""
+    return load_pose(jm, config.joint, config.joint_at(pose), config.loading, config.solver, pose)
 
 
 def test_the_rudiments_are_kept_node_for_node(pose_mesh):
@@ -105,11 +111,11 @@ def forces():
     out = {}
     for capsule in (True, False):
         config = configuration(capsule=capsule)
-        out[capsule] = load_pose(initial_mesh(config, comm), config, "90", "90")
+        out[capsule] = loaded(initial_mesh(config, comm), config, "90")
     serial = None
     if comm.rank == 0:
         config = configuration()
-        serial = load_pose(initial_mesh(config, MPI.COMM_SELF), config, "90", "90")
+        serial = loaded(initial_mesh(config, MPI.COMM_SELF), config, "90")
     out["serial"] = comm.bcast(
         None if serial is None else (serial.force_mN, serial.capsule_force_mN), root=0
     )

@@ -6,8 +6,8 @@ import pytest
 
 import models
 from models import Body
-from runs.morphometrics import rudiment_shape
-from runs.profiles import ProfileParameters
+from runs.measures.morphometrics import rudiment_shape
+from runs.measures.profiles import ProfileParameters
 
 # The coarse test meshes hold too few articular nodes for the default fit window.
 WIDE = ProfileParameters(fit_width_fraction=1.0)

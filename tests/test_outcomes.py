@@ -14,7 +14,7 @@ import pytest
 from mpi4py import MPI
 
 from runs import config as run_config
-from runs.outcomes import assess
+from runs.measures.outcomes import assess
 from runs.simulate import run
 
 RUNS = [

@@ -7,7 +7,7 @@ from mpi4py import MPI
 import models
 from models import Body
 from models.tags import ARTICULAR
-from runs.profiles import (
+from runs.measures.profiles import (
     ProfileParameters,
     measure_profile,
     profile_coordinates,
@@ -77,7 +77,7 @@ def test_straight_profile_is_flat(slope):
 def test_midline_dip_is_seen():
     """A pit 5 um deep, narrower than today's single circle: the depth recovers it;
     a fit window narrower than the pit turns the midline curvature negative,
-    where the 0.25 mm circle of runs.morphometrics stays convex."""
+    where the 0.25 mm circle of runs.measures.morphometrics stays convex."""
     sagitta = sagitta_um(R_DIP, R_DIP)
     t, h = dipped(step=0.001, sigma=0.03)
     narrow = measure_profile(t, h, R_DIP, ProfileParameters(fit_width_fraction=0.1))
@@ -236,7 +236,7 @@ def test_grown_mesh_from_a_run(comm, shared_tmp_path):
     articular mesh, h^2 / (8 R) = 1 um at h = 0.0625 mm, doubled."""
     from runs import checkpoint
     from runs import config as run_config
-    from runs.morphometrics import far_end_centre
+    from runs.measures.morphometrics import far_end_centre
     from runs.simulate import run
 
     config = run_config.parse(

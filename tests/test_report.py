@@ -18,9 +18,9 @@ from mpi4py import MPI
 from PIL import Image
 
 from runs import config as run_config
-from runs import report
-from runs.figures import progress_key
-from runs.report import ReportError, ReportWarning
+from runs.report import page as report
+from runs.report.figures import progress_key
+from runs.report.page import ReportError, ReportWarning
 from runs.simulate import run
 
 # Coarse 2D runs in whole steps, as tests/test_simulate.py makes them: they
@@ -170,6 +170,8 @@ def test_pages_parse_and_every_picture_resolves(folder):
     animation = decoded(hinge.images[alts.index("the growing joint")])
     assert animation.n_frames == 3  # steps 0, 1, 2
     assert built.problems == {"bio": [], "hinge": []}
+    # The driver draws nothing: report.png of each finished run is the report's.
+    assert sorted(built.pictures) == [path / "bio" / "report.png", path / "hinge" / "report.png"]
 
 
 def test_outcome_table_has_the_papers_findings(folder):
@@ -218,6 +220,7 @@ def test_a_run_stopped_half_way_gets_a_page(folder, comm):
     alts = [i["alt"] for i in page.images]
     assert decoded(page.images[alts.index("the growing joint")]).n_frames == 2
     assert built.problems == {"hinge": []}
+    assert built.pictures == []  # report.png is of a finished run
 
 
 def test_a_missing_field_file_is_named(folder, comm):

@@ -16,6 +16,7 @@ from runs import batch, checkpoint, simulate
 from runs import config as run_config
 from runs.metrics import TIMING
 from runs.simulate import RunError, run
+from solvers.joint_pose import PoseError, into_pose
 
 # The tests' runs take the paper's whole steps (one sub-step each) on a coarse
 # mesh, whose increments (0.14 at a share of 0.8) the shipped bound would refuse:
@@ -425,5 +426,5 @@ def test_a_pose_the_grown_shape_cannot_press_is_named(comm):
     d = load_direction(config.joint_at("90"))
     across = 5.0 * np.array([-d[1], d[0]])
     move(jm.mesh, body_nodes(jm.mesh, jm.cell_tags, Body.DISTAL), shift=across)
-    with pytest.raises(RunError, match=r"^step 3 pose 90: pressed along .* no longer meets"):
-        simulate.into_pose(jm, config, "90", "step 3 pose 90")
+    with pytest.raises(PoseError, match=r"^step 3 pose 90: pressed along .* no longer meets"):
+        into_pose(jm, config.joint, config.joint_at("90"), "step 3 pose 90")

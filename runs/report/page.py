@@ -1,23 +1,26 @@
 """A run's report: one self-contained HTML page per run, and an index page for
 a folder of runs (how to read them: docs/report.md).
 
-    env/run python3 -m runs.report out/hinge-2d            # out/hinge-2d/report.html
+    env/run python3 -m runs.report out/hinge-2d            # out/hinge-2d/report.html, .png
     env/run mpirun -n 2 python3 -m runs.report out         # and out/index.html
     env/run python3 -m runs.report RUN_OR_FOLDER... [--to DIR] [--biological RUN]
         [--sensitivity benchmarks/results/sensitivity-2d.json]
 
 A page holds the run's configuration, its outcomes against the paper
-(runs/outcomes.py), the figures (runs/figures.py) and the animation, the
-plots (runs/plots.py) and the versions it ran with; its images are embedded,
-so the page opens anywhere on its own, and it has no script. A run stopped
-half way gets a page of the steps it completed (state.json); a file missing
-from a run is named on its page, and warned of, instead of stopping the
-report. The folder's index links the pages, overlays the runs' measures
-and profiles, and, given a sensitivity results file, says for each of the
-paper's sensitivity analyses whether its statement holds. `make report` builds the report of $(OUT).
+(runs/measures/outcomes.py), the figures (runs/report/figures.py) and the
+animation, the plots (runs/report/plots.py) and the versions it ran with; its
+images are embedded, so the page opens anywhere on its own, and it has no
+script. A run stopped half way gets a page of the steps it completed
+(state.json); a file missing from a run is named on its page, and warned of,
+instead of stopping the report. The folder's index links the pages, overlays
+the runs' measures and profiles, and, given a sensitivity results file, says
+for each of the paper's sensitivity analyses whether its statement holds.
+`make report` builds the report of $(OUT).
 
-Every run also draws report.png at its end (`write`): its outline before and
-after growth, and the midline depth of each joint surface step by step.
+Beside the page of every finished run goes report.png (`write`): its outline
+before and after growth, and the midline depth of each joint surface step by
+step. The driver (runs/simulate.py) draws nothing of it: it only computes, and
+`make main` and `make simulate` call this report once their runs are done.
 """
 
 from __future__ import annotations
@@ -37,15 +40,15 @@ from dataclasses import dataclass
 from mpi4py import MPI
 
 from models.parallel import on_rank
-from runs import figures as figs
-from runs import plots
 from runs.atomic import WriteError, replace_atomically, write_text_atomically
 from runs.checkpoint import read_state
 from runs.config import RunConfig, toml_value
-from runs.figures import Absent, FigureOptions, RunFileError, RunFolder
+from runs.measures.outcomes import Outcome, assess, outcome_numbers
 from runs.metrics import read_metrics
-from runs.outcomes import Outcome, assess, outcome_numbers
-from runs.pictures import Picture
+from runs.report import figures as figs
+from runs.report import plots
+from runs.report.figures import Absent, FigureOptions, RunFileError, RunFolder
+from runs.report.pictures import Picture
 
 
 class ReportError(RuntimeError):
@@ -56,7 +59,7 @@ class ReportWarning(UserWarning):
     """A file of a run that its page had to do without."""
 
 
-PAGE, INDEX = "report.html", "index.html"
+PAGE, INDEX, SUMMARY = "report.html", "index.html", "report.png"
 
 
 # -- What a page shows of a run ------------------------------------------------------------
@@ -124,7 +127,7 @@ def judged(run: Run, bio: Run | None) -> tuple[list[Outcome], dict[str, float | 
     if not run.rows:
         return [], {}
     dim, role = run.config.joint.dim, _role(run)
-    # runs.outcomes finds the runs by their paper names.
+    # runs.measures.outcomes finds the runs by their paper names.
     name = f"{role}-{dim}d"
     runs = {name: run.rows}
     if bio is not None and bio.rows and not run.biological:
@@ -464,10 +467,12 @@ def _index_plots(runs: list[Run]) -> list[tuple[str, str, Picture]]:
 
 @dataclass(frozen=True)
 class Built:
-    """What a report wrote: its pages, and by run the files they did without."""
+    """What a report wrote: its pages, by run the files they did without, and
+    the report.png of each finished run."""
 
     pages: list[pathlib.Path]
     problems: dict[str, list[str]]
+    pictures: list[pathlib.Path] = dataclasses.field(default_factory=list)
 
 
 def _gather(paths: list[pathlib.Path]):
@@ -533,7 +538,7 @@ def _build(
         else None
         for run in runs
     }
-    pages = _run_pages(runs, references, to, options)
+    pages, pictures = _run_pages(runs, references, to, options)
     for folder, inside in folders:
         index = (to if to is not None else folder) / INDEX
         members = [opened[f] for f in inside if f in opened]
@@ -548,12 +553,13 @@ def _build(
     for name, found in problems.items():
         for problem in found:
             warnings.warn(f"{name}: {problem}", ReportWarning, stacklevel=3)
-    return Built(list(pages.values()), problems)
+    return Built(list(pages.values()), problems, pictures)
 
 
-def _run_pages(runs: list[Run], references: dict, to, options: FigureOptions) -> dict:
-    """Draw and write the page of every run; the runs of one kind share a
-    camera and colour scales. Returns the pages by run name."""
+def _run_pages(runs: list[Run], references: dict, to, options: FigureOptions):
+    """Draw and write the page of every run, and the report.png of every
+    finished one; the runs of one kind share a camera and colour scales.
+    Returns the pages by run name, and the report.png files written."""
     made, absent = {}, {}
     for run in runs:
         bio = references[run.name]
@@ -566,16 +572,20 @@ def _run_pages(runs: list[Run], references: dict, to, options: FigureOptions) ->
         rendered |= figs.render_all(
             {r.name: made[r.name] for r in mine}, {r.name: kind[1] for r in mine}, options
         )
-    pages = {}
+    pages, pictures = {}, []
     for run in runs:
         bio = references[run.name]
         plotted = _plots(run, bio, options)
-        text = run_page(run, bio, rendered[run.name], absent[run.name], plotted)
         path = (run.files.folder if to is None else to / run.name) / PAGE
         path.parent.mkdir(parents=True, exist_ok=True)
+        # Drawn before the page is, so that a checkpoint it lacks is named there.
+        if run.files.completed_steps == run.config.steps:
+            if summary(run.files, run.name, path.parent / SUMMARY) is not None:
+                pictures.append(path.parent / SUMMARY)
+        text = run_page(run, bio, rendered[run.name], absent[run.name], plotted)
         write_text_atomically(path, text)
         pages[run.name] = path
-    return pages
+    return pages, pictures
 
 
 def build(
@@ -632,7 +642,33 @@ def _wait_idle(comm: MPI.Comm, poll_s: float = 0.05) -> None:
         time.sleep(poll_s)
 
 
-# -- report.png, at the end of every run ---------------------------------------------------
+# -- report.png, the run at a glance ---------------------------------------------------------
+
+
+def summary(files: RunFolder, name: str, path: pathlib.Path) -> pathlib.Path | None:
+    """Draw report.png of a run at `path` (on this rank alone).
+
+    Args:
+        files: the run's folder.
+        name: the run's, the picture's title.
+        path: where the picture goes.
+
+    Returns:
+        `path`, or None if the first or the last checkpoint cannot be read
+        (the run's `problems` name it).
+    """
+    first, last = files.checkpoint(0), files.checkpoint(files.completed_steps)
+    if first is None or last is None:
+        return None
+    picture = plots.summary(
+        name,
+        figs.outline_segments(first, files.dim),
+        figs.outline_segments(last, files.dim),
+        files.completed_steps,
+        read_metrics(files.folder / "metrics.csv"),
+    )
+    replace_atomically(lambda tmp: tmp.write_bytes(picture.data), path)
+    return path
 
 
 def write(
@@ -645,21 +681,12 @@ def write(
         write it raises runs.atomic.WriteError on every rank.
     """
     folder = pathlib.Path(folder)
-    path = folder / "report.png"
+    path = folder / SUMMARY
 
     def draw() -> pathlib.Path:
         files = RunFolder(folder, config, read_state(folder / "state.json"))
-        first, last = files.checkpoint(0), files.checkpoint(files.completed_steps)
-        if first is None or last is None:
+        if summary(files, config.name, path) is None:
             raise WriteError("; ".join(files.problems))
-        picture = plots.summary(
-            config.name,
-            figs.outline_segments(first, config.joint.dim),
-            figs.outline_segments(last, config.joint.dim),
-            files.completed_steps,
-            read_metrics(folder / "metrics.csv"),
-        )
-        replace_atomically(lambda tmp: tmp.write_bytes(picture.data), path)
         return path
 
     return on_rank(comm, 0, draw, WriteError, f"cannot draw {path}")
@@ -668,7 +695,9 @@ def write(
 def main(argv: list[str] | None = None) -> int:
     """The command line; returns the exit code (2: nothing to report on, on every rank)."""
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog="python3 -m runs.report",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("paths", nargs="+", type=pathlib.Path, help="runs and folders of runs")
     parser.add_argument("--to", type=pathlib.Path, default=None, help="write the pages here")
@@ -711,7 +740,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {error}", flush=True)
         return 2
     if comm.rank == 0:
-        for path in built.pages:
+        for path in [*built.pages, *built.pictures]:
             print(f"wrote {path}")
         sys.stdout.flush()
     return 0

@@ -4,9 +4,10 @@ Each outcome compares the last row of one run's metrics with its first, or
 with the last row of the biological-only run of the same dimension, and says
 whether the paper's statement holds. Depths are of the sagittal midline
 below the chord across one rudiment radius, um, positive convex; curvatures
-are the local fit at the midline, 1/mm, positive convex (runs/profiles.py).
+are the local fit at the midline, 1/mm, positive convex
+(runs/measures/profiles.py).
 
-    env/run python3 -m runs.outcomes out [--dim 2] [--suffix ""]
+    env/run python3 -m runs.measures.outcomes out [--dim 2] [--suffix ""]
 """
 
 from __future__ import annotations

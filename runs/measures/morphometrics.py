@@ -1,11 +1,11 @@
 """Shape numbers of a joint, from its mesh: what the paper shows as pictures.
 
 - The profile of each articular surface in the sagittal section (and the
-  frontal one in 3D), measured along its arc (runs/profiles.py): the local
-  curvature at the midline (1/mm) and the depth of the midline below the chord
-  across one rudiment radius (um): positive convex (bulging towards the other
-  rudiment), negative concave. A hemisphere of radius R gives 1/R and a depth
-  of R - sqrt(R^2 - R^2/4), a flat plate 0 and 0.
+  frontal one in 3D), measured along its arc (runs/measures/profiles.py): the
+  local curvature at the midline (1/mm) and the depth of the midline below the
+  chord across one rudiment radius (um): positive convex (bulging towards the
+  other rudiment), negative concave. A hemisphere of radius R gives 1/R and a
+  depth of R - sqrt(R^2 - R^2/4), a flat plate 0 and 0.
 - Volume, length (extent along the long axis) and width (extent across it in
   the sagittal plane) of each rudiment.
 - Epiphyseal volume posterior (x < 0) and anterior (x > 0) of the long axis,
@@ -28,7 +28,7 @@ from models import Body, Frame, Surface
 from models.mesh import entity_nodes
 from models.parallel import owned
 from models.tags import ARTICULAR, FAR_END, tagged
-from runs.profiles import ProfileMeasures, ProfileParameters, surface_profile
+from runs.measures.profiles import ProfileMeasures, ProfileParameters, surface_profile
 
 
 def _owned_facets(mesh, facet_tags, tag) -> np.ndarray:

@@ -4,7 +4,7 @@ profiles of the articular surfaces, of one run or of several overlaid.
 
 Every function takes rows as read from a run's CSV files (strings by
 column; an empty cell is a value the step did not have) and returns a
-runs.pictures.Picture.
+runs.report.pictures.Picture.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from models.tags import RUDIMENTS
-from runs.pictures import Picture
+from runs.report.pictures import Picture
 
 DPI = 100
 BODIES = tuple(b.name.lower() for b in RUDIMENTS)
@@ -150,7 +150,7 @@ def summary(
 
     Args:
         name: the run's.
-        first, last: outline segments (n, 2, 2) of (x, z), runs.figures.outline_segments.
+        first, last: outline segments (n, 2, 2) of (x, z), runs.report.figures.outline_segments.
         last_step: the step of `last`.
         rows: the metrics rows.
     """

@@ -1,7 +1,7 @@
 """Build every joint configuration of the paper, mesh it over all MPI ranks,
 and write the mesh with its tags (XDMF) and a picture of it (PNG).
 
-    env/run mpirun -n 2 python3 -m runs.mesh_gallery [--out out/meshes] [--level default]
+    env/run mpirun -n 2 python3 -m runs.report.mesh_gallery [--out out/meshes] [--level default]
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from mpi4py import MPI
 import models
 from models import Body, Surface
 from models.parallel import owned_tags
-from runs.pictures import gather_grid, render_bodies
+from runs.report.pictures import gather_grid, render_bodies
 
 CONFIGURATIONS = {
     "hinge-3d": lambda mesh: models.hinge(dim=3, mesh=mesh),

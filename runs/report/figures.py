@@ -24,8 +24,7 @@ The figures of a run:
 All figures of the runs of one kind (joint and dimension) that are rendered
 together share their camera and their colour scales (`render_all`).
 
-pyvista is imported where it is used: a run imports this module to draw its
-report.png, which needs none of it.
+pyvista is imported where it is used, not when this module is.
 """
 
 from __future__ import annotations
@@ -50,7 +49,7 @@ from models.tags import RUDIMENTS
 from models.validation import ParameterError, check, number, whole
 from runs.checkpoint import CheckpointError, read_state
 from runs.config import RunConfig, load
-from runs.pictures import Layer, Panel, Picture, Scale, View, render
+from runs.report.pictures import Layer, Panel, Picture, Scale, View, render
 
 # -- A run's files ------------------------------------------------------------------------
 

@@ -1,9 +1,9 @@
 """Shape profiles of an articular surface: measures that see a concavity.
 
 A single circle fitted over a fixed half-width of the long axis (as in
-runs.morphometrics) averages a concavity narrower than its window away, and
-moves by ~0.03 /mm when one node moves by 1 um. Here the section of the
-surface is kept as one ordered polyline and measured along its arc:
+runs.measures.morphometrics) averages a concavity narrower than its window
+away, and moves by ~0.03 /mm when one node moves by 1 um. Here the section of
+the surface is kept as one ordered polyline and measured along its arc:
 
 - a curvature profile: a circle fitted in a short window around each of
   `samples` points of the arc, with the RMS residual of each fit;
@@ -489,7 +489,7 @@ def surface_profile(
     Args:
         mesh, facet_tags: the joint's mesh and its facet tags.
         surface: the surface, e.g. models.tags.ARTICULAR[body].
-        origin: a point of the long axis (gdim), e.g. runs.morphometrics.far_end_centre.
+        origin: a point of the long axis (gdim), e.g. runs.measures.morphometrics.far_end_centre.
         axis: the Frame axis, away from the joint (gdim).
         radius_mm: the rudiment radius.
         params: widths and samples.

@@ -1,0 +1,1 @@
+"""Measuring shapes: articular profiles, shape numbers, the paper's findings on them."""

@@ -1,0 +1,1 @@
+"""Presenting runs: the HTML report, its figures and plots, report.png, the mesh gallery."""

@@ -1,0 +1,236 @@
+"""One load pose of a growing joint (docs/model.md section 2): what a growth step
+takes of the mechanics.
+
+The joint's mesh is in the start pose. The distal rudiment is turned into the
+pose and brought along the pose's load direction to first touch
+(solvers/loading.py), its loaded end pressed `indentation_mm` further, and the
+frictionless contact problem solved (solvers/contact.py); with a capsule, the
+capsule is meshed about the rudiments in the pose (models/capsule.py) and
+takes part. Back come sigma_h at the rudiments' nodes, the contact force, the
+peak compressions and the contact area (`Pose`), and the mesh is put back as
+it was, so that every pose of a step starts from the same shape.
+
+The joint, the loading and the solvers' numbers come as arguments: any
+objects with the fields of `Loading` and `PoseSolvers` (runs/simulate.py
+passes those of a run's configuration, which nothing here imports).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import dolfinx
+import numpy as np
+from mpi4py import MPI
+from scipy.spatial import cKDTree
+
+import models
+from models import Body, Surface
+from models.capsule import capsule_about, rudiment_values
+from models.layout import load_direction, pose_motion
+from models.rigid import body_nodes, move, surface_vertices
+from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS, SURFACES_OF
+from solvers.contact import ContactParameters, ContactSolver
+from solvers.linear import LinearSolverParameters
+from solvers.loading import bring_into_contact
+
+
+class Loading(Protocol):
+    """How a pose is pressed (a run's RunConfig.loading)."""
+
+    indentation_mm: float  # past the rudiments' first touch
+
+
+class PoseSolvers(Protocol):
+    """The numbers of the solvers of a pose (a run's RunConfig.solver)."""
+
+    contact: ContactParameters
+    linear: LinearSolverParameters  # the contact solver's linear solver
+
+
+class PoseError(RuntimeError):
+    """A pose that cannot be loaded; the message names it. Raised on every rank alike."""
+
+
+@dataclass
+class Pose:
+    """What one load pose of one step gave. Peaks are the largest compression
+    -sigma_h (MPa) at the nodes: anywhere, within `near_mm` of the pressed
+    contact facets, and within `near_mm` of the clamped and loaded ends (where
+    the fixed boundary condition concentrates stress, the paper's Fig. 2)."""
+
+    sigma_h: np.ndarray  # P1 nodal values, MPa
+    force_mN: float
+    peak_compression_MPa: float
+    peak_contact_MPa: float
+    peak_support_MPa: float
+    contact_area_mm2: float
+    active_set_iterations: int
+    krylov_iterations: int
+    capsule_force_mN: float = 0.0  # on the capsule from both rudiments
+
+
+# The pairs of a pose: the rudiments' own first (its touch sets the indentation), then
+# the capsule's inner surface on each rudiment; the held surfaces, the capsule's last.
+CONTACT_PAIRS = [
+    (Surface.DISTAL_ARTICULAR, PROXIMAL_CONTACT),
+    (Surface.CAPSULE_INNER, SURFACES_OF[Body.PROXIMAL]),
+    (Surface.CAPSULE_INNER, SURFACES_OF[Body.DISTAL]),
+]
+FIXED = (FAR_END[Body.PROXIMAL], Surface.CAPSULE_OUTER)
+BODIES = (*RUDIMENTS, Body.CAPSULE)
+
+PEAK_BAND_OF_RADIUS = 0.25  # near_mm of Pose, in rudiment radii
+
+
+def _peak_near(sigma_h: dolfinx.fem.Function, points: np.ndarray, near_mm: float) -> float:
+    """Largest compression at the owned nodes within near_mm of any of `points`
+    (the same on every rank), on every rank; 0 where none is near."""
+    comm = sigma_h.function_space.mesh.comm
+    n_owned = sigma_h.function_space.dofmap.index_map.size_local
+    if len(points) == 0:
+        return 0.0
+    x = sigma_h.function_space.tabulate_dof_coordinates()[:n_owned, : points.shape[1]]
+    distance, _ = cKDTree(points).query(x, distance_upper_bound=near_mm)
+    near = sigma_h.x.array[:n_owned][np.isfinite(distance)]
+    return -comm.allreduce(float(near.min(initial=0.0)), op=MPI.MIN)
+
+
+def support_points(jm: models.JointMesh) -> np.ndarray:
+    """The vertices of the clamped and loaded ends, the same on every rank."""
+    ends = surface_vertices(jm.mesh, jm.facet_tags, tuple(FAR_END.values()))
+    return ends.reshape(-1, jm.mesh.geometry.dim)
+
+
+def into_pose(
+    jm: models.JointMesh, joint: models.Joint, posed: models.Joint, label: str = ""
+) -> np.ndarray:
+    """Turn the distal rudiment of `jm` (in the start pose) into the pose and bring it
+    along the pose's load direction to first touch; that direction.
+
+    Args:
+        jm: the joint's mesh, in the start pose; its distal rudiment is moved.
+        joint: the joint in the start pose.
+        posed: the joint in the pose (a run's RunConfig.joint_at(pose)).
+        label: names the pose in errors.
+
+    Returns:
+        The load direction of the pose (gdim).
+
+    Raises:
+        PoseError: on every rank, naming `label`, if the grown rudiments no longer meet
+            along the direction (a pose that could be pressed at the start, say, whose
+            contact the growth has turned away).
+    """
+    mesh = jm.mesh
+    Q, t = pose_motion(joint, posed)
+    move(mesh, body_nodes(mesh, jm.cell_tags, Body.DISTAL), Q, t)
+    direction = load_direction(posed)
+    try:
+        bring_into_contact(
+            mesh,
+            jm.cell_tags,
+            jm.facet_tags,
+            Body.DISTAL,
+            Surface.DISTAL_ARTICULAR,
+            PROXIMAL_CONTACT,
+            direction,
+        )
+    except ValueError as error:  # the same on every rank: the surfaces are gathered
+        k = joint.kinematics
+        raise PoseError(
+            f"{label}: pressed along {np.round(direction, 4).tolist()} (loading.direction = "
+            f"{k.direction!r}, loading.pivot = {k.pivot!r}), the distal rudiment no longer "
+            f"meets the proximal one in its grown shape: the pose cannot be loaded ({error})"
+        ) from error
+    return direction
+
+
+def load_pose(
+    jm: models.JointMesh,
+    joint: models.Joint,
+    posed: models.Joint,
+    loading: Loading,
+    solver_parameters: PoseSolvers,
+    label: str,
+) -> Pose:
+    """Solve the contact problem of one pose; the mesh is left as it was.
+
+    Args:
+        jm: the joint's mesh, in the start pose.
+        joint: the joint in the start pose (its capsule, if any, is meshed in the pose).
+        posed: the joint in the pose (a run's RunConfig.joint_at(pose)).
+        loading: how far the loaded end is pressed.
+        solver_parameters: the contact solver's parameters and its linear solver's.
+        label: names the pose in errors.
+
+    Returns:
+        What the pose gave.
+
+    Raises:
+        PoseError: on every rank, if the pose cannot be pressed (`into_pose`) or the
+            contact falls between the contact points.
+        solvers.contact.ActiveSetError, solvers.linear.KrylovError: on every rank
+            alike, from a failed solve.
+    """
+    mesh = jm.mesh
+    x0 = mesh.geometry.x.copy()
+    try:
+        direction = into_pose(jm, joint, posed, label)
+        capsule = None
+        if joint.capsule is not None:
+            capsule = capsule_about(jm, posed, direction)
+        solved = capsule.jm if capsule is not None else jm
+        solver = ContactSolver(
+            solved.mesh,
+            solved.cell_tags,
+            solved.facet_tags,
+            {b: models.CAPSULE_TISSUE if b == Body.CAPSULE else models.CARTILAGE for b in BODIES},
+            CONTACT_PAIRS[: 1 if capsule is None else None],
+            FIXED[: 1 if capsule is None else None],
+            FAR_END[Body.DISTAL],
+            parameters=solver_parameters.contact,
+            linear_parameters=solver_parameters.linear,
+        )
+        try:
+            # The capsule touches the rudiments from the start: the indentation is
+            # measured from the rudiments' own touch, pair 0.
+            result = solver.solve_past_touch(
+                direction, loading.indentation_mm, label=label, pairs=(0,)
+            )
+            rudiment_pair = solver.pairs.pair == 0
+        finally:
+            solver.destroy()
+        if not result.pair_areas_mm2[0] > 0:
+            # The indentation is imposed: no contact means the bodies passed through each
+            # other unseen (a contact zone narrower than the spacing of the quadrature points).
+            raise PoseError(
+                f"{label}: no contact found after pressing {loading.indentation_mm} mm past "
+                "first touch; the contact zone falls between the contact points: refine the mesh "
+                f"(geometry.mesh, now {joint.mesh.size_mm} mm)"
+            )
+        sigma_h = result.sigma_h
+        if capsule is not None:
+            sigma_h = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, ("Lagrange", 1)))
+            sigma_h.x.array[:] = rudiment_values(capsule, result.sigma_h, sigma_h.function_space)
+        sigma = sigma_h.x.array.copy()
+        n_owned = sigma_h.function_space.dofmap.index_map.size_local
+        peak = -mesh.comm.allreduce(float(sigma[:n_owned].min(initial=0.0)), op=MPI.MIN)
+        near_mm = PEAK_BAND_OF_RADIUS * joint.rudiment.radius_mm
+        pressed = result.pressure_mpa > 0
+        pressed = np.concatenate(mesh.comm.allgather(solver.pairs.centre[pressed & rudiment_pair]))
+        ends = support_points(jm)
+        return Pose(
+            sigma,
+            1e3 * float(np.linalg.norm(result.pair_forces[0])),
+            peak,
+            _peak_near(sigma_h, pressed, near_mm),
+            _peak_near(sigma_h, ends, near_mm),
+            float(result.pair_areas_mm2[0]),
+            result.active_set_iterations,
+            int(sum(result.krylov_iterations)),
+            1e3 * float(np.linalg.norm(result.pair_forces[1:].sum(axis=0))),
+        )
+    finally:
+        mesh.geometry.x[:] = x0

@@ -1,7 +1,8 @@
 # The two commands of the README. Both set up what is missing first.
 #   make run   the main job on 2 MPI ranks: the joint meshes and pictures, the 2D
 #              paper runs at the paper's biological share (resuming if stopped), their report
-#   make test  the linter (ruff, env/lint), then the test suite, serially and on 2 MPI ranks
+#   make test  the linter (ruff, env/lint), a run outside the checkout through env/run
+#              (env/check-outside), then the test suite, serially and on 2 MPI ranks
 # Other simulations: make simulate CONFIG=paralysis-2d (a name from runs/ or a path), then
 #              the report of that run, $(OUT)/$(RUN)/report.html and report.png; RUN is the
 #              run's name, which is its file's as in runs/ (RUN=<name> for another).
@@ -49,5 +50,6 @@ lint:
 	env/lint check .
 
 test: setup lint
+	env/check-outside
 	env/run python3 -m pytest --color=no $(PYTEST_ARGS)
 	env/run mpirun -n $(RANKS) env/mpi-pytest $(PYTEST_ARGS)

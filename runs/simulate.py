@@ -64,6 +64,7 @@ from runs.atomic import WriteError, replace_atomically, write_text_atomically
 from runs.config import RunConfig, load
 from runs.measures.morphometrics import far_end_centre, rudiment_shape
 from runs.metrics import columns, read_metrics, write_metrics, write_profiles
+from runs.sandbox import lost_on_exit
 from runs.zones import initial_mesh, remesh_run, rudiments_only
 from solvers.contact import ActiveSetError
 from solvers.joint_pose import PoseError, load_pose
@@ -608,6 +609,10 @@ def main(argv: list[str] | None = None) -> int:
         config = load(args.config)
         if args.mesh is not None:
             config = with_mesh_level(config, args.mesh)
+        why = lost_on_exit(args.out)
+        if why is not None:
+            # The run would write into the environment alone, and lose it all at its end.
+            raise RunError(f"--out {args.out}: the run's files would be lost: {why}")
         run(
             config,
             args.out / config.name,

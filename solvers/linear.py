@@ -99,6 +99,9 @@ def use_reproducible_vector_kernels() -> None:
     for key, value in REPRODUCIBLE_VECTOR_OPTIONS.items():
         if not options.hasName(key):
             options[key] = value
+        # Read once here, so that a command that makes no vector (a refused configuration)
+        # does not end with PETSc's warning of options set and never used.
+        options.getBool(key)
 
 
 use_reproducible_vector_kernels()

@@ -164,3 +164,22 @@ def test_run_shares_the_folders_of_absolute_paths_outside_the_checkout(fake_root
 
 def test_run_shares_the_working_directory(fake_root, tmp_path):
     assert shares(fake_root, cwd=tmp_path) == [str(ENV.parent), str(tmp_path)]
+
+
+def test_paths_out_of_reach_are_named_and_scratch_folders_left_alone(monkeypatch):
+    """runs/sandbox.py reads what env/run said it shares: a path named on its command
+    line that it could not share is lost on exit; a scratch folder the command makes
+    below its private /tmp is not refused; outside env/run nothing is."""
+    from runs.sandbox import lost_on_exit, out_of_reach
+
+    monkeypatch.delenv("JOINT_ENV_SHARED", raising=False)
+    monkeypatch.delenv("JOINT_ENV_UNSHARED", raising=False)
+    assert lost_on_exit("/tmp/results") is None and out_of_reach("/elsewhere/a.toml") is None
+    monkeypatch.setenv("JOINT_ENV_SHARED", "/work/checkout:/home/me/study")
+    monkeypatch.setenv("JOINT_ENV_UNSHARED", "/tmp/results")
+    assert "named on env/run's command line but is not shared" in lost_on_exit("/tmp/results/a")
+    assert lost_on_exit("/tmp/pytest-of-root/run") is None
+    assert out_of_reach("/home/me/study/a.toml") is None
+    assert "outside what env/run shares (/work/checkout, /home/me/study)" in out_of_reach(
+        "/elsewhere/a.toml"
+    )

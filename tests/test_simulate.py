@@ -1,6 +1,7 @@
 """The growth simulation end to end on fast 2D cases: outcomes, resume, errors."""
 
 import dataclasses
+import pathlib
 import tomllib
 
 import dolfinx
@@ -192,7 +193,11 @@ def test_same_numbers_on_one_and_two_ranks(comm, shared_tmp_path):
 
 
 def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
-    """SIGKILL mid-run, then --resume: nothing half-written, the same numbers."""
+    """SIGKILL mid-run, then --resume: nothing half-written, the same numbers, digit
+    for digit. The child run and the uninterrupted one run in different processes, whose
+    heaps differ: before solvers/linear.py kept PETSc's multi-vector products off BLAS
+    gemv (whose summation follows memory alignment), one kill in five differed in the
+    tenth digit here, and 19 of 20 in benchmarks/resume_kills.py."""
     import signal
     import subprocess
     import sys
@@ -225,17 +230,25 @@ def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
     child.send_signal(signal.SIGKILL)
     child.wait()
     resumed = run(config, tmp_path / "runs" / "killed", resume=True, comm=comm)
-    # To 1e-9, not digit for digit: in about one kill in five the resumed run's step 4
-    # differed from the uninterrupted one's in the tenth digit of one number (the distal
-    # biological share, 0.8091183106 against ...105), a round-off whose cause was not
-    # found; a resume without a kill matches digit for digit (test above).
-    for got, want in zip(numbers(resumed), numbers(whole), strict=True):
-        assert got.keys() == want.keys()
-        for key, value in want.items():
-            try:
-                assert float(got[key]) == pytest.approx(float(value), rel=1e-9, abs=1e-12), key
-            except ValueError:
-                assert got[key] == value, key
+    assert numbers(resumed) == numbers(whole)
+    last = pathlib.Path("checkpoint") / "step-0004.msh"
+    assert (tmp_path / "runs" / "killed" / last).read_bytes() == (
+        tmp_path / "whole" / "killed" / last
+    ).read_bytes()
+
+
+def test_a_run_made_twice_in_one_process_writes_the_same_meshes(comm, shared_tmp_path):
+    """The same loaded run twice in one process, its objects at other addresses the
+    second time: byte-identical checkpoints at every step. Before solvers/linear.py set
+    PETSc's multi-vector products to its own loops, the second run's first step already
+    differed in the last bits of 308 of 309 nodes."""
+    config = hinge_configuration(biological_share=0.8)
+    folders = [shared_tmp_path / name for name in ("first", "second")]
+    for folder in folders:
+        run(config, folder, comm=comm)
+    for step in range(config.steps + 1):
+        name = pathlib.Path("checkpoint") / f"step-{step:04d}.msh"
+        assert (folders[0] / name).read_bytes() == (folders[1] / name).read_bytes(), name
 
 
 def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path):

@@ -33,7 +33,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
-from runs.metrics import TIMING, read_metrics  # noqa: E402
+from runs.metrics import is_timing, read_metrics  # noqa: E402
 from runs.simulate import code_version  # noqa: E402
 
 CONFIG = """name = "killed"
@@ -63,7 +63,7 @@ def command(toml: pathlib.Path, out: pathlib.Path, ranks: int, resume: bool) -> 
 
 def numbers(folder: pathlib.Path) -> list[dict]:
     return [
-        {k: v for k, v in row.items() if k not in TIMING}
+        {k: v for k, v in row.items() if not is_timing(k)}
         for row in read_metrics(folder / "metrics.csv")
     ]
 

@@ -1,19 +1,13 @@
-"""The growth of one sub-step (docs/model.md section 4, items 2-5): from the
-chondrocyte density and the poses' sigma_h to the grown, realigned mesh.
+"""The growth of one sub-step (docs/model.md section 4, items 3-5): the grown,
+realigned mesh for a nodal growth strain.
 
-It comes in two halves, because a run writes the sub-step's fields between
-them, on the mesh the rates were computed on:
-
-1. `rates_within_bound`: the growth rates per node (growth/law.py), and the
-   largest nodal growth-strain increment, which must stay under a bound: the
-   eigenstrain is a small-strain, linear one, and the rates are frozen over
-   the sub-step, so a large increment gives a shape that depends on how the
-   step was cut;
-2. `grow`: the growth displacement of the free rudiments for that strain
-   (growth/eigenstrain.py), the mesh moved by it (growth/warp.py), the
-   rudiments put back in their loading place (growth/realign.py), and the
-   worst mean-ratio quality of the cells against their orientation before the
-   warp, which must stay positive.
+`grow` takes the growth displacement of the free rudiments for the strain
+(growth/eigenstrain.py), moves the mesh by it (growth/warp.py), puts the
+rudiments back in their loading place (growth/realign.py), and measures the
+worst mean-ratio quality of the cells against their orientation before the
+warp, which must stay positive. Which strain a sub-step grows by, and how
+long it is, is the time stepping's (growth/integrator.py); the bound on a
+sub-step's increment is measured with `largest` over the rudiments' nodes.
 
 Whether to remesh, and the run's own words for what stops it, are the
 driver's (runs/simulate.py): here a stop is a GrowthStepError carrying its
@@ -28,7 +22,7 @@ from mpi4py import MPI
 
 import models
 from growth.eigenstrain import EigenstrainParameters, GrowthProblem
-from growth.law import GrowthLawParameters, GrowthRates, Phase, growth_rates
+from growth.integrator import RetryShorter
 from growth.realign import realign
 from growth.warp import mean_ratio, orientation, warp
 from models.tags import RUDIMENTS
@@ -38,67 +32,24 @@ class GrowthStepError(RuntimeError):
     """A sub-step that cannot grow; raised on every rank alike."""
 
 
-class IncrementAboveBound(GrowthStepError):
-    """The largest nodal growth-strain increment `increment` is above `bound`."""
-
-    def __init__(self, increment: float, bound: float):
-        super().__init__(
-            f"the largest nodal growth-strain increment is {increment:.3g}, above {bound}"
-        )
-        self.increment, self.bound = increment, bound
-
-
-class InvertedCells(GrowthStepError):
-    """The warp turned `inverted` cells inside out."""
+class InvertedCells(GrowthStepError, RetryShorter):
+    """The warp turned `inverted` cells inside out: a shorter sub-step grows less."""
 
     def __init__(self, inverted: int):
         super().__init__(f"the growth inverted {inverted} cells")
         self.inverted = inverted
 
 
-def largest_increment(strain: dolfinx.fem.Function, cell_tags: dolfinx.mesh.MeshTags) -> float:
-    """max |eps_g| over the rudiments' nodes, on every rank."""
-    mesh = strain.function_space.mesh
-    dofs = np.unique(
-        np.concatenate(
-            [strain.function_space.dofmap.list[cell_tags.find(int(b))].ravel() for b in RUDIMENTS]
-        )
+def grown_dofs(W: dolfinx.fem.FunctionSpace, cell_tags: dolfinx.mesh.MeshTags) -> np.ndarray:
+    """The local dofs of W (ghosts included) in the rudiments' cells."""
+    return np.unique(
+        np.concatenate([W.dofmap.list[cell_tags.find(int(b))].ravel() for b in RUDIMENTS])
     )
-    local = float(np.abs(strain.x.array[dofs]).max(initial=0.0))
-    return mesh.comm.allreduce(local, op=MPI.MAX)
 
 
-def rates_within_bound(
-    cd: dolfinx.fem.Function,
-    sigmas: list,
-    phase: Phase,
-    law: GrowthLawParameters,
-    stimulated: np.ndarray | None,
-    cell_tags: dolfinx.mesh.MeshTags,
-    max_increment: float,
-) -> tuple[GrowthRates, float]:
-    """The sub-step's growth rates, and its largest nodal growth-strain increment.
-
-    Args:
-        cd: the chondrocyte density, P1.
-        sigmas: the sigma_h of the sub-step's poses in the space of cd (none: unloaded).
-        phase: static or dynamic.
-        law: the weight, the growth time of the sub-step and the reading of the stimulus.
-        stimulated: per node of cd's space, whether it takes the stimulus; None: every node.
-        cell_tags: the bodies' tags, for the rudiments' nodes.
-        max_increment: the bound on the increment.
-
-    Returns:
-        The rates (growth_rates) and the increment, max |eps_g| over the rudiments.
-
-    Raises:
-        IncrementAboveBound: on every rank, if the increment is above `max_increment`.
-    """
-    rates = growth_rates(cd, sigmas, phase, law, stimulated)
-    increment = largest_increment(rates.strain, cell_tags)
-    if increment > max_increment:
-        raise IncrementAboveBound(increment, max_increment)
-    return rates, increment
+def largest(values: np.ndarray, dofs: np.ndarray, comm: MPI.Comm) -> float:
+    """max |values| over `dofs` of a nodal array, on every rank."""
+    return comm.allreduce(float(np.abs(values[dofs]).max(initial=0.0)), op=MPI.MAX)
 
 
 def grow(

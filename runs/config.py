@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import models
 from growth.density import DensityParameters
 from growth.eigenstrain import EigenstrainParameters
+from growth.integrator import INTEGRATORS, StepControl
 from growth.law import STIMULI
 from growth.warp import QualityParameters
 from models.layout import check_contained, first_touch
@@ -184,7 +185,13 @@ class Growth:
     every node counts).
     k_per_step: the scale k of the density, the biological rate [1/step]; the
     paper's "k = 11 x 10^3" has no unit and its expansion coefficient is not
-    given, so the growth per step is a choice."""
+    given, so the growth per step is a choice.
+    integrator: how a step is cut into sub-steps (growth/integrator.py): "fixed",
+    `substeps` equal explicit sub-steps (1: the paper's "the growth was
+    applied ... for each step" as it is), or "heun", second-order sub-steps
+    whose length follows an error estimate.
+    tolerance: "heun": the largest local error of a sub-step, in growth strain
+    at the worst node."""
 
     density: str = "cubic"
     weight_per_MPa: float = 1.0
@@ -195,6 +202,8 @@ class Growth:
     stimulus: str = "signed"
     support_band_mm: float = 0.0
     k_per_step: float = DensityParameters.k_per_step
+    integrator: str = "fixed"
+    tolerance: float = 0.01
 
     def __post_init__(self):
         choice("growth.density", self.density, ("cubic", "linear"))
@@ -207,6 +216,18 @@ class Growth:
         choice("growth.stimulus", self.stimulus, STIMULI)
         number("growth.support_band_mm", self.support_band_mm, 0.0, 10.0)
         number("growth.k_per_step", self.k_per_step, 0.0, 1.0, low_open=True)
+        choice("growth.integrator", self.integrator, INTEGRATORS)
+        number("growth.tolerance", self.tolerance, 0.0, 1.0, low_open=True)
+
+    def control(self) -> StepControl:
+        """The time stepping these values ask for."""
+        return StepControl(
+            integrator=self.integrator,
+            substeps=self.substeps,
+            tolerance=self.tolerance,
+            max_increment=self.max_strain_increment,
+            first_dt_steps=1.0 / self.substeps,
+        )
 
 
 MAX_SUBSTEPS = 64

@@ -16,6 +16,12 @@ from runs.config import RunConfig
 TIMING = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
 
+def is_timing(column: str) -> bool:
+    """Whether a column of metrics.csv is a time (seconds), which no two runs share:
+    the sub-step's parts and each pose's solve."""
+    return column in TIMING or (column.startswith("pose_") and column.endswith("_solve_s"))
+
+
 def columns(config: RunConfig) -> list[str]:
     """The columns of metrics.csv for `config`: per pose, per rudiment (and its
     frontal profile in 3D), then the growth, quality and timing columns."""
@@ -29,6 +35,7 @@ def columns(config: RunConfig) -> list[str]:
             f"pose_{p}_contact_area_mm2",
             f"pose_{p}_active_set_iterations",
             f"pose_{p}_krylov_iterations",
+            f"pose_{p}_solve_s",
         ]
         if config.joint.capsule is not None:
             cols.append(f"pose_{p}_capsule_force_mN")
@@ -49,7 +56,9 @@ def columns(config: RunConfig) -> list[str]:
                 f"{prefix}_fit_residual_um",
                 f"{prefix}_fit_width_mm",
             ]
-    return cols + ["weight_per_MPa", "max_strain_increment", "min_quality", "remeshed", *TIMING]
+    stepping = ["dt_steps", "error_estimate", "rejected_substeps"]
+    return cols + ["weight_per_MPa", "max_strain_increment", *stepping, "min_quality", "remeshed",
+                   *TIMING]
 
 
 def _csv(fieldnames: list[str], rows: list[dict]) -> str:

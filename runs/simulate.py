@@ -30,6 +30,7 @@ work done on rank 0 alone (Gmsh, the files) reports its failures to all ranks
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -38,6 +39,7 @@ import subprocess
 import sys
 import time
 import traceback
+from dataclasses import dataclass
 
 import dolfinx
 import numpy as np
@@ -45,15 +47,17 @@ import ufl
 from mpi4py import MPI
 
 import models
+from growth import integrator
 from growth.density import DensityParameters, set_density
 from growth.law import (
     GrowthLawParameters,
+    GrowthRates,
     Phase,
     biological_share,
     growth_rates,
 )
 from growth.realign import approach_distance
-from growth.step import IncrementAboveBound, InvertedCells, grow, rates_within_bound
+from growth.step import InvertedCells, grow, grown_dofs, largest
 from models import Body, MeshError, ParameterError
 from models.layout import load_direction
 from models.parallel import on_rank
@@ -261,18 +265,39 @@ def versions() -> dict:
     }
 
 
-def _progress(step: int, substep: int, n: int) -> int:
-    """Sub-steps done once sub-step `substep` of step `step` is (0 at the start)."""
-    return (step - 1) * n + substep if step > 0 else 0
+def _done(row: dict, state: dict) -> bool:
+    """Whether the metrics row of a (sub-)step is one the state counts as done."""
+    step, substep = int(row["step"]), int(row.get("substep") or 0)
+    done = state["completed_steps"]
+    return step <= done or (step == done + 1 and substep <= state.get("completed_substeps", 0))
 
 
-def _row_progress(row: dict, n: int) -> int:
-    return _progress(int(row["step"]), int(row.get("substep") or n), n)
-
-
-def _mesh_name(folder: str, step: int, substep: int, n: int) -> str:
+def _mesh_name(folder: str, step: int, substep: int, ends_step: bool) -> str:
     """step-NNNN at the end of a step (as with one sub-step a step), else step-NNNN.K."""
-    return f"{folder}/step-{step:04d}" + ("" if substep == n else f".{substep}")
+    return f"{folder}/step-{step:04d}" + ("" if ends_step else f".{substep}")
+
+
+@dataclass
+class Evaluation:
+    """The growth rates of one shape: its poses solved, the density, and the rates
+    per unit growth time [1/step] (GrowthLawParameters.dt_steps = 1)."""
+
+    poses: dict
+    cd: dolfinx.fem.Function
+    rates: GrowthRates
+    contact_s: float
+
+
+@contextlib.contextmanager
+def at_geometry(mesh: dolfinx.mesh.Mesh, x: np.ndarray):
+    """The mesh with its nodes at `x` for a while (the fields of a sub-step are
+    written on the shape its rates were taken on), then where they were."""
+    now = mesh.geometry.x.copy()
+    mesh.geometry.x[:] = x
+    try:
+        yield mesh
+    finally:
+        mesh.geometry.x[:] = now
 
 
 def readings(config: RunConfig) -> dict:
@@ -289,7 +314,9 @@ def readings(config: RunConfig) -> dict:
         "growth.biological_share": g.biological_share,
         "growth.weight_per_MPa": None if g.biological_share is not None else g.weight_per_MPa,
         # Not the paper's, but what a study may raise (runs/batch.py): what ran.
-        "growth.substeps": g.substeps,
+        "growth.integrator": g.integrator,
+        "growth.substeps": g.substeps if g.integrator == "fixed" else None,
+        "growth.tolerance": g.tolerance if g.integrator == "heun" else None,
         "geometry.capsule.cavity_mm": None if c is None else c.cavity_mm,
     }
 
@@ -387,17 +414,18 @@ def run(
         checkpoint.write_state(state_path, state, comm)
     # Rows past the last completed sub-step were written by a run stopped before
     # its state: they are recomputed.
-    done = state["completed_steps"] * n + state.get("completed_substeps", 0)
-    rows = [r for r in read_metrics(metrics_path) if _row_progress(r, n) <= done]
+    rows = [r for r in read_metrics(metrics_path) if _done(r, state)]
 
     density = DensityParameters(
         profile=config.growth.density,
         xi_one_at=config.growth.xi_one_at,
         k_per_step=config.growth.k_per_step,
     )
+    control = config.growth.control()
     last = config.steps if stop_after is None else min(config.steps, stop_after)
-    for index in range(done + 1, _progress(last, n, n) + 1):
-        step, substep = (index - 1) // n + 1, (index - 1) % n + 1
+    while state["completed_steps"] < last:
+        step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
+        t = state.get("time_steps", step - 1 + (substep - 1) / n)
         started = time.perf_counter()
         try:
             jm = checkpoint.load(rudiments_only(config.joint), out / state["mesh"], comm)
@@ -407,30 +435,133 @@ def run(
                 f"{error} (--resume needs the files of the run as it left them)"
             ) from error
         phase = config.phase_of_step(step)
+        kind = Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC
         where = f"{config.name} step {step}" + (f" sub-step {substep}/{n}" if n > 1 else "")
+        if control.integrator == "heun":
+            where = f"{config.name} step {step} sub-step {substep} (t = {t:.6g} steps)"
+
+        def evaluate(label: str = where) -> Evaluation:
+            """The rates at the mesh's shape now (the poses solved)."""
+            poses = {}
+            for name in phase.poses:
+                try:
+                    poses[name] = load_pose(
+                        jm,
+                        config.joint,
+                        config.joint_at(name),
+                        config.loading,
+                        config.solver,
+                        f"{label} pose {name}",
+                    )
+                except (PoseError, ActiveSetError, KrylovError) as error:
+                    # Raised on every rank alike (the solvers' tests are on reduced values):
+                    # the run can stop cleanly, with the steps already written kept.
+                    raise RunError(str(error)) from error
+            cd = density_field(jm, frames0, density)
+            W = cd.function_space
+            sigmas = []
+            for p in poses.values():
+                s = dolfinx.fem.Function(W)
+                s.x.array[:] = p.sigma_h
+                sigmas.append(s)
+            stimulated = stimulated_nodes(jm, W, frames0, config.growth.support_band_mm)
+            law = GrowthLawParameters(dt_steps=1.0, stimulus=config.growth.stimulus)
+            if sigmas and config.growth.biological_share is not None:
+                if "weight_per_MPa" not in state:
+                    state["weight_per_MPa"] = calibrated_weight(
+                        cd, sigmas, kind, jm.cell_tags, config.growth.biological_share, law,
+                        stimulated,
+                    )
+            law = dataclasses.replace(
+                law, weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa)
+            )
+            rates = growth_rates(cd, sigmas, kind, law, stimulated)
+            contact_s = sum(p.timings["solve_s"] for p in poses.values())
+            return Evaluation(poses, cd, rates, contact_s)
+
+        start = evaluate()
+        W = start.cd.function_space
+        dofs = grown_dofs(W, jm.cell_tags)
+
+        def largest_grown(values: np.ndarray) -> float:
+            return largest(values, dofs, comm)
+
+        worst = {}
+
+        def advance(increment: np.ndarray) -> None:
+            strain = dolfinx.fem.Function(W)
+            strain.x.array[:] = increment
+            try:
+                worst["quality"] = grow(
+                    jm, strain, config.solver.growth, rest_direction, state["rest_approach_mm"]
+                )
+            except KrylovError as error:
+                raise RunError(f"{where}: growth solve: {error}") from error
+
+        start_x = jm.mesh.geometry.x.copy()
+        growth_started = time.perf_counter()
+        evaluations = [start]
+        if control.integrator == "fixed":
+            dt = 1.0 / n
+            ends_step = substep == n
+            increment = largest_grown(start.rates.strain.x.array * dt)
+            if increment > config.growth.max_strain_increment:
+                needed = math.ceil(n * increment / config.growth.max_strain_increment)
+                raise GrowthIncrementError(
+                    f"{where}: the largest nodal growth-strain increment is {increment:.3g}, "
+                    f"above growth.max_strain_increment = {config.growth.max_strain_increment}; "
+                    f"growth.substeps = {needed} (now {n}) would keep it under the bound",
+                    needed,
+                )
+            try:
+                sub = integrator.fixed(start, _strain_rate, advance, dt)
+            except InvertedCells as error:
+                raise RunError(
+                    f"{where}: the growth inverted {error.inverted} cells (largest growth-strain "
+                    f"increment {increment:.3g}): raise growth.substeps (now {n})"
+                ) from error
+            t_end = step - 1 + substep / n
+        else:
+
+            def predict() -> Evaluation:
+                evaluations.append(evaluate(f"{where} predictor"))
+                return evaluations[-1]
+
+            def restore(x: np.ndarray) -> None:
+                jm.mesh.geometry.x[:] = x
+
+            try:
+                sub = integrator.heun(
+                    start,
+                    predict,
+                    _strain_rate,
+                    advance,
+                    lambda: jm.mesh.geometry.x.copy(),
+                    restore,
+                    largest_grown,
+                    integrator.within_step(t, state.get("next_dt_steps", control.first_dt_steps),
+                                           step),
+                    control,
+                )
+            except integrator.StepTooShort as error:
+                raise RunError(f"{where}: {error}") from error
+            ends_step = t + sub.dt_steps >= step - 1e-9
+            t_end = float(step) if ends_step else t + sub.dt_steps
+        contact_s = sum(e.contact_s for e in evaluations)
+        growth_s = time.perf_counter() - growth_started - (contact_s - start.contact_s)
+
         row = {
             "step": step,
             "substep": substep,
-            "time_steps": step - 1 + substep / n,
+            "time_steps": t_end,
             "phase": phase.kind,
+            "weight_per_MPa": state.get("weight_per_MPa", config.growth.weight_per_MPa),
+            "max_strain_increment": largest_grown(sub.increment),
+            "dt_steps": sub.dt_steps,
+            "error_estimate": "" if sub.error is None else sub.error,
+            "rejected_substeps": sub.rejected,
         }
-
-        poses = {}
-        for name in phase.poses:
-            try:
-                poses[name] = load_pose(
-                    jm,
-                    config.joint,
-                    config.joint_at(name),
-                    config.loading,
-                    config.solver,
-                    f"{where} pose {name}",
-                )
-            except (PoseError, ActiveSetError, KrylovError) as error:
-                # Raised on every rank alike (the solvers' tests are on reduced values): the
-                # run can stop cleanly, with the steps already written kept for a resume.
-                raise RunError(str(error)) from error
-            p = poses[name]
+        for name, p in start.poses.items():
             row.update(
                 {
                     f"pose_{name}_force_mN": p.force_mN,
@@ -440,91 +571,48 @@ def run(
                     f"pose_{name}_contact_area_mm2": p.contact_area_mm2,
                     f"pose_{name}_active_set_iterations": p.active_set_iterations,
                     f"pose_{name}_krylov_iterations": p.krylov_iterations,
+                    f"pose_{name}_solve_s": p.timings["solve_s"],
                 }
             )
             if config.joint.capsule is not None:
                 row[f"pose_{name}_capsule_force_mN"] = p.capsule_force_mN
-        contact_done = time.perf_counter()
-
-        cd = density_field(jm, frames0, density)
-        W = cd.function_space
-        sigmas = []
-        for name, p in poses.items():
-            s = dolfinx.fem.Function(W)
-            s.x.array[:] = p.sigma_h
-            sigmas.append(s)
-        kind = Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC
-        stimulated = stimulated_nodes(jm, W, frames0, config.growth.support_band_mm)
-        law = GrowthLawParameters(dt_steps=1.0 / n, stimulus=config.growth.stimulus)
-        if sigmas and config.growth.biological_share is not None and "weight_per_MPa" not in state:
-            state["weight_per_MPa"] = calibrated_weight(
-                cd, sigmas, kind, jm.cell_tags, config.growth.biological_share, law, stimulated
-            )
-        law = dataclasses.replace(
-            law, weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa)
-        )
-        row["weight_per_MPa"] = law.weight_per_MPa
-        try:
-            rates, increment = rates_within_bound(
-                cd, sigmas, kind, law, stimulated, jm.cell_tags, config.growth.max_strain_increment
-            )
-        except IncrementAboveBound as above:
-            needed = math.ceil(n * above.increment / config.growth.max_strain_increment)
-            raise GrowthIncrementError(
-                f"{where}: the largest nodal growth-strain increment is {above.increment:.3g}, "
-                f"above growth.max_strain_increment = {config.growth.max_strain_increment}; "
-                f"growth.substeps = {needed} (now {n}) would keep it under the bound",
-                needed,
-            ) from above
-        row["max_strain_increment"] = increment
-        for body in RUDIMENTS:
-            row[f"{body.name.lower()}_biological_share"] = biological_share(
-                rates, jm.cell_tags, int(body)
-            )
-        fields = {f"sigma_h_{name}_MPa": p.sigma_h for name, p in poses.items()}
-        if poses:
-            fields["sigma_h_mean_MPa"] = np.mean([p.sigma_h for p in poses.values()], axis=0)
+        # The rates at the sub-step's start, and the strain it grew by, on its start shape.
+        with at_geometry(jm.mesh, start_x):
+            for body in RUDIMENTS:
+                row[f"{body.name.lower()}_biological_share"] = biological_share(
+                    start.rates, jm.cell_tags, int(body)
+                )
+        fields = {f"sigma_h_{name}_MPa": p.sigma_h for name, p in start.poses.items()}
+        if start.poses:
+            fields["sigma_h_mean_MPa"] = np.mean([p.sigma_h for p in start.poses.values()], axis=0)
         fields.update(
-            Cd_per_step=cd.x.array,
-            growth_rate_biological=rates.biological.x.array,
-            growth_rate_mechanical=rates.mechanical.x.array,
-            growth_strain=rates.strain.x.array,
+            Cd_per_step=start.cd.x.array,
+            growth_rate_biological=start.rates.biological.x.array,
+            growth_rate_mechanical=start.rates.mechanical.x.array,
+            growth_strain=sub.increment,
         )
         output_started = time.perf_counter()
-        write_fields(
-            out / _mesh_name("fields", step, substep, n), jm.mesh, fields, W, row["time_steps"]
-        )
+        with at_geometry(jm.mesh, start_x):
+            write_fields(
+                out / _mesh_name("fields", step, substep, ends_step), jm.mesh, fields, W, t_end
+            )
         output_s = time.perf_counter() - output_started
 
-        growth_started = time.perf_counter()
-        try:
-            worst = grow(
-                jm, rates.strain, config.solver.growth, rest_direction, state["rest_approach_mm"]
-            )
-        except KrylovError as error:
-            raise RunError(f"{where}: growth solve: {error}") from error
-        except InvertedCells as error:
-            raise RunError(
-                f"{where}: the growth inverted {error.inverted} cells (largest growth-strain "
-                f"increment {increment:.3g}): raise growth.substeps (now {n})"
-            ) from error
-        growth_s = time.perf_counter() - growth_started
-
         remesh_started = time.perf_counter()
-        remeshed = worst < config.solver.quality.remesh_below
+        remeshed = worst["quality"] < config.solver.quality.remesh_below
         if remeshed:
             try:
                 jm = remesh_run(jm, config)
             except MeshError as error:  # raised on every rank (Gmsh's failure, told to all)
                 raise RunError(
-                    f"{where}: remesh failed (worst mean ratio {worst:.3g}): {error}"
+                    f"{where}: remesh failed (worst mean ratio {worst['quality']:.3g}): {error}"
                 ) from error
         remesh_s = time.perf_counter() - remesh_started
 
         output_started = time.perf_counter()
         shape, profiles = shape_columns(jm, frames0, radius0)
         row.update(shape)
-        profiles_path = out / (_mesh_name("profiles", step, substep, n) + ".csv")
+        profiles_path = out / (_mesh_name("profiles", step, substep, ends_step) + ".csv")
         on_rank(
             comm,
             0,
@@ -532,12 +620,12 @@ def run(
             WriteError,
             f"cannot write {profiles_path}",
         )
-        mesh_name = _mesh_name("checkpoint", step, substep, n) + ".msh"
+        mesh_name = _mesh_name("checkpoint", step, substep, ends_step) + ".msh"
         checkpoint.save(jm, out / mesh_name)
         row.update(
-            min_quality=worst,
+            min_quality=worst["quality"],
             remeshed=int(remeshed),
-            contact_s=contact_done - started,
+            contact_s=contact_s,
             growth_s=growth_s,
             remesh_s=remesh_s,
             output_s=output_s + time.perf_counter() - output_started,
@@ -554,15 +642,23 @@ def run(
         # Written last: a sub-step counts as done only once all of it is on disk.
         state = dict(
             state,
-            completed_steps=step if substep == n else step - 1,
-            completed_substeps=0 if substep == n else substep,
+            completed_steps=step if ends_step else step - 1,
+            completed_substeps=0 if ends_step else substep,
+            time_steps=t_end,
+            next_dt_steps=sub.next_dt_steps,
             mesh=mesh_name,
         )
         checkpoint.write_state(state_path, state, comm)
         if comm.rank == 0:
-            forces = ", ".join(f"{n_} {p.force_mN:.3f} mN" for n_, p in poses.items()) or "no load"
+            forces = (
+                ", ".join(f"{n_} {p.force_mN:.3f} mN" for n_, p in start.poses.items())
+                or "no load"
+            )
+            stepping = "" if sub.error is None else (
+                f"dt {sub.dt_steps:.4g} (error {sub.error:.2g}, {sub.rejected} rejected); "
+            )
             print(
-                f"[{where}] {phase.kind}: {forces}; "
+                f"[{where}] {phase.kind}: {forces}; {stepping}"
                 f"biological share {row['proximal_biological_share']:.3f}/"
                 f"{row['distal_biological_share']:.3f}; "
                 f"curvature {row['proximal_curvature_per_mm']:.3f}/"
@@ -571,6 +667,11 @@ def run(
                 flush=True,
             )
     return read_metrics(metrics_path)
+
+
+def _strain_rate(evaluation: Evaluation) -> np.ndarray:
+    """The nodal growth-strain rate of an evaluation [1/step]."""
+    return evaluation.rates.strain.x.array
 
 
 def with_mesh_level(config: RunConfig, level: str) -> RunConfig:

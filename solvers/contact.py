@@ -433,7 +433,7 @@ class ContactSolver:
         self._prepare_preconditioner(bcs, active)
         tight = self.ksp.getTolerances()[0]
         rtol = max(tight, p.unsettled_rtol)
-        krylov, t_assemble, t_solve = [], 0.0, 0.0
+        krylov, t_assemble, t_solve, passes = [], 0.0, 0.0, []
         try:
             for iteration in range(1, p.max_active_set_iterations + 1):
                 self.ksp.setTolerances(rtol=rtol)
@@ -456,6 +456,7 @@ class ContactSolver:
                     ) from None
                 self.ksp.getPC().setReusePreconditioner(True)
                 krylov.append(its)
+                passes.append({"krylov": its, "assembly_s": dt_assemble, "solve_s": dt_solve})
                 t_assemble, t_solve = t_assemble + dt_assemble, t_solve + dt_solve
                 g = self.gaps()
                 W, G = P.mean(active, g)
@@ -532,6 +533,7 @@ class ContactSolver:
             assembly_s=t_assemble,
             solve_s=t_solve,
             postprocess_s=time.perf_counter() - t0,
+            passes=passes,
         )
         return result
 

@@ -17,7 +17,8 @@ passes those of a run's configuration, which nothing here imports).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import dolfinx
@@ -69,6 +70,10 @@ class Pose:
     active_set_iterations: int
     krylov_iterations: int
     capsule_force_mN: float = 0.0  # on the capsule from both rudiments
+    # Seconds: into_pose_s (turn and bring to touch), capsule_s (its mesh), then the
+    # contact solver's (ContactResult.timings: pairing, assembly, per active-set pass),
+    # and solve_s, the whole of load_pose.
+    timings: dict = field(default_factory=dict)
 
 
 # The pairs of a pose: the rudiments' own first (its touch sets the indentation), then
@@ -176,11 +181,14 @@ def load_pose(
     """
     mesh = jm.mesh
     x0 = mesh.geometry.x.copy()
+    started = time.perf_counter()
     try:
         direction = into_pose(jm, joint, posed, label)
+        posed_at = time.perf_counter()
         capsule = None
         if joint.capsule is not None:
             capsule = capsule_about(jm, posed, direction)
+        meshed_at = time.perf_counter()
         solved = capsule.jm if capsule is not None else jm
         solver = ContactSolver(
             solved.mesh,
@@ -231,6 +239,12 @@ def load_pose(
             result.active_set_iterations,
             int(sum(result.krylov_iterations)),
             1e3 * float(np.linalg.norm(result.pair_forces[1:].sum(axis=0))),
+            {
+                "into_pose_s": posed_at - started,
+                "capsule_s": meshed_at - posed_at,
+                **result.timings,
+                "solve_s": time.perf_counter() - started,
+            },
         )
     finally:
         mesh.geometry.x[:] = x0

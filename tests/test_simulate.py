@@ -15,7 +15,7 @@ from growth.density import CUBIC, DensityParameters
 from models.tags import RUDIMENTS
 from runs import batch, checkpoint, simulate
 from runs import config as run_config
-from runs.metrics import TIMING
+from runs.metrics import is_timing
 from runs.simulate import RunError, run
 from solvers.joint_pose import PoseError, into_pose
 
@@ -37,7 +37,7 @@ def configuration(kind="hinge", phases=None, poses=None, **geometry):
 
 
 def numbers(rows):
-    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+    return [{k: v for k, v in r.items() if not is_timing(k)} for r in rows]
 
 
 def _mean_density(R, L, power=1, k=DensityParameters().k_per_step):
@@ -249,6 +249,26 @@ def test_a_run_made_twice_in_one_process_writes_the_same_meshes(comm, shared_tmp
     for step in range(config.steps + 1):
         name = pathlib.Path("checkpoint") / f"step-{step:04d}.msh"
         assert (folders[0] / name).read_bytes() == (folders[1] / name).read_bytes(), name
+
+
+def test_adapted_sub_steps_resume_to_the_numbers_of_an_uninterrupted_run(comm, shared_tmp_path):
+    """growth.integrator = "heun": sub-steps of the lengths the error control chose,
+    each within growth.tolerance, ending on every step; a run stopped after its first
+    step and resumed takes the same sub-steps and gives the same numbers and meshes."""
+    config = hinge_configuration(biological_share=0.8, integrator="heun", tolerance=0.01)
+    whole = run(config, shared_tmp_path / "whole", comm=comm)
+    part = shared_tmp_path / "part"
+    run(config, part, stop_after=1, comm=comm)
+    resumed = run(config, part, resume=True, comm=comm)
+    assert numbers(resumed) == numbers(whole)
+    final = pathlib.Path("checkpoint") / "step-0002.msh"
+    assert (part / final).read_bytes() == (shared_tmp_path / "whole" / final).read_bytes()
+    substeps = whole[1:]
+    assert all(float(r["error_estimate"]) <= 0.01 for r in substeps)
+    assert any(int(r["rejected_substeps"]) > 0 for r in substeps)  # the first one, here
+    ends = [float(r["time_steps"]) for r in substeps if r["time_steps"] in ("1", "2")]
+    assert ends == [1.0, 2.0]
+    assert sum(float(r["dt_steps"]) for r in substeps) == pytest.approx(2.0, abs=1e-12)
 
 
 def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path):

@@ -1,0 +1,203 @@
+"""Time stepping of growth: how a growth step is cut into sub-steps.
+
+The joint's shape X grows at the rate the growth law gives in that shape,
+dX/dt = U(eps_dot(X)): the poses' sigma_h and the density at X give the nodal
+growth-strain rate eps_dot [1/step] (growth/law.py), and the eigenstrain
+solve turns a strain into the displacement of the free rudiments, linearly
+(growth/eigenstrain.py). A sub-step of length dt grows the shape by a strain
+increment built from rates, and realigns it (growth/step.py). Two ways:
+
+- "fixed": `substeps` equal sub-steps a step, each growing by dt eps_dot(X)
+  at its start (explicit Euler, first order): the paper's own stepping at
+  substeps = 1, the project's before adaptive steps. Its increments are
+  bounded by max_strain_increment, and a sub-step above the bound stops the
+  run (runs/simulate.py) with the count that would keep under it.
+- "heun": the explicit trapezoidal rule, second order, with an embedded
+  first-order error estimate. From X, a predictor grows dt eps_dot(X) to X*
+  (as "fixed" would), the rates are taken again at X*, the shape is put back,
+  and the sub-step grows by dt (eps_dot(X) + eps_dot(X*)) / 2. The difference
+  between the two increments, dt |eps_dot(X*) - eps_dot(X)| / 2 at the worst
+  node, estimates the Euler step's local error: above `tolerance` the
+  sub-step is retried shorter from the same X (the rates at X are kept), and
+  the next sub-step's length follows from it (dt (tolerance / error)^(1/2),
+  the estimate's order, within a factor of 1/5 to 2). Increments stay under
+  max_strain_increment by the same retry. The last sub-step of a growth step
+  ends on the step, since each step has its own phase and poses.
+
+The functions take the shape's operations as callables, so that the same
+code steps the joint and, in tests, a rate law with a closed-form solution.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Generic, TypeVar
+
+import numpy as np
+
+from models.validation import choice, number, positive, whole
+
+INTEGRATORS = ("fixed", "heun")
+
+# Sub-step length control of "heun": the usual safety factor, and the bounds on how much
+# one sub-step's length may change the next one's.
+SAFETY, SHRINK, GROW = 0.9, 0.2, 2.0
+
+
+class RetryShorter(RuntimeError):
+    """Raised by a growth (advance) that a shorter sub-step may avoid, such as cells
+    turned inside out: "heun" retries the sub-step at a quarter of its length."""
+
+
+class StepTooShort(RuntimeError):
+    """A "heun" sub-step was cut below `min_dt_steps` without meeting its bounds."""
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """integrator: "fixed" or "heun" (module docstring).
+    substeps: "fixed": the sub-steps a step, >= 1.
+    tolerance: "heun": the largest local error of a sub-step, in growth strain [-] at
+        the worst node, > 0.
+    max_increment: the largest nodal growth-strain increment of a sub-step [-].
+    first_dt_steps: "heun": the first sub-step's length [steps]; later ones follow
+        from the error.
+    min_dt_steps: "heun": below this a sub-step stops the run [steps].
+    """
+
+    integrator: str = "fixed"
+    substeps: int = 4
+    tolerance: float = 0.01
+    max_increment: float = 0.1
+    first_dt_steps: float = 0.25
+    min_dt_steps: float = 1e-4
+
+    def __post_init__(self):
+        choice("integrator", self.integrator, INTEGRATORS)
+        whole("substeps", self.substeps, 1)
+        positive("tolerance", self.tolerance)
+        number("max_increment", self.max_increment, 0.0, low_open=True)
+        number("first_dt_steps", self.first_dt_steps, 0.0, 1.0, low_open=True)
+        number("min_dt_steps", self.min_dt_steps, 0.0, 1.0, low_open=True)
+
+
+Evaluation = TypeVar("Evaluation")
+
+
+@dataclass
+class Substep(Generic[Evaluation]):
+    """An accepted sub-step: its length [steps], the strain increment it grew by,
+    the rates at its start (and at the predictor, "heun"), the error estimate
+    (None for "fixed"), the tries rejected before it and the next sub-step's length."""
+
+    dt_steps: float
+    increment: np.ndarray
+    start: Evaluation
+    predicted: Evaluation | None
+    error: float | None
+    rejected: int
+    next_dt_steps: float
+
+
+def fixed(
+    start: Evaluation, rate: Callable[[Evaluation], np.ndarray], advance: Callable, dt: float
+) -> Substep[Evaluation]:
+    """One explicit Euler sub-step of length `dt`: grow by dt * the rate at the start.
+
+    Args:
+        start: the evaluation of the rates at the current shape.
+        rate: its nodal growth-strain rate [1/step].
+        advance: grows the shape by a nodal strain increment.
+        dt: the sub-step's length [steps].
+    """
+    increment = rate(start) * dt
+    advance(increment)
+    return Substep(dt, increment, start, None, None, 0, dt)
+
+
+def heun(
+    start: Evaluation,
+    evaluate: Callable[[], Evaluation],
+    rate: Callable[[Evaluation], np.ndarray],
+    advance: Callable[[np.ndarray], None],
+    keep: Callable[[], object],
+    restore: Callable[[object], None],
+    largest: Callable[[np.ndarray], float],
+    dt: float,
+    control: StepControl,
+) -> Substep[Evaluation]:
+    """One accepted sub-step of the explicit trapezoidal rule (module docstring).
+
+    Args:
+        start: the evaluation of the rates at the current shape.
+        evaluate: evaluates the rates at the current shape (the poses solved).
+        rate: an evaluation's nodal growth-strain rate [1/step].
+        advance: grows the shape by a nodal strain increment; may raise RetryShorter.
+        keep, restore: save the shape, and put a saved one back.
+        largest: the largest absolute value of a nodal array over the grown nodes
+            (collective: the same on every rank).
+        dt: the length to try first [steps], already within the step.
+        control: the tolerance and the bounds.
+
+    Returns:
+        The accepted sub-step; the shape has grown by its increment.
+
+    Raises:
+        StepTooShort: if the bounds cannot be met above control.min_dt_steps.
+    """
+    r0 = rate(start)
+    fastest = largest(r0)
+    rejected = 0
+    while True:
+        if fastest * dt > control.max_increment:
+            dt = control.max_increment / fastest
+        if dt < control.min_dt_steps:
+            raise StepTooShort(
+                f"the sub-step fell to {dt:.3g} steps, below {control.min_dt_steps}, without "
+                f"meeting growth.tolerance = {control.tolerance} (after {rejected} tries)"
+            )
+        saved = keep()
+        try:
+            advance(r0 * dt)
+            predicted = evaluate()
+        except RetryShorter:
+            restore(saved)
+            rejected, dt = rejected + 1, dt / 4
+            continue
+        restore(saved)
+        r1 = rate(predicted)
+        error = 0.5 * dt * largest(r1 - r0)
+        increment = 0.5 * dt * (r0 + r1)
+        if error <= control.tolerance and largest(increment) <= control.max_increment:
+            try:
+                advance(increment)
+            except RetryShorter:
+                restore(saved)
+                rejected, dt = rejected + 1, dt / 4
+                continue
+            return Substep(
+                dt, increment, start, predicted, error, rejected, dt * _factor(error, control)
+            )
+        rejected += 1
+        dt *= _factor(error, control)
+
+
+def _factor(error: float, control: StepControl) -> float:
+    """How much longer the next try or sub-step may be than one of this error: the
+    error of an Euler step grows as dt^2, so (tolerance / error)^(1/2), with a margin."""
+    if error == 0:
+        return GROW
+    return min(GROW, max(SHRINK, SAFETY * math.sqrt(control.tolerance / error)))
+
+
+def within_step(t: float, dt: float, step_end: float) -> float:
+    """The length of a sub-step from time `t` that tries `dt` and ends on `step_end`
+    [steps]: the rest of the step where dt would reach or pass it, half of it where
+    dt would leave less than a sub-step's length after it."""
+    rest = step_end - t
+    if dt >= rest * (1 - 1e-12):
+        return rest
+    if dt > rest / 2:
+        return rest / 2
+    return dt

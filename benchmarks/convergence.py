@@ -7,7 +7,9 @@ Every paper run of the dimension is run
 - at `--levels` mesh levels, each twice the resolution of the one before in
   both numbers (articular size h halved, facets across a contact zone
   doubled), from `--coarsest` up, at the shipped number of growth sub-steps;
-- at the shipped mesh with 1, 2, 4, ... growth sub-steps (`--substeps`).
+- at the shipped mesh with 1, 2, 4, ... growth sub-steps (`--substeps`), or,
+  with `--tolerances`, with adaptive sub-steps (growth.integrator = "heun") at
+  each growth.tolerance given, the mesh sweep then at `--mesh-tolerance`.
 
 `--runs hinge-2d-share80` runs only the hinge (and biological-only growth, the
 reference of every change) where a case has not run the others; a number is
@@ -54,20 +56,32 @@ RUNS = {
 
 @dataclasses.dataclass(frozen=True)
 class Case:
-    """One mesh resolution and one sub-step count."""
+    """One mesh resolution and one time stepping: `substeps` fixed sub-steps, or
+    adaptive ones ("heun") at `tolerance`."""
 
     mesh: models.MeshSize
     substeps: int
+    tolerance: float | None = None
 
     @property
     def name(self) -> str:
-        return f"h{self.mesh.size_mm:.5g}-n{self.mesh.contact_facets}-sub{self.substeps}"
+        stepping = f"sub{self.substeps}" if self.tolerance is None else f"heun{self.tolerance:g}"
+        return f"h{self.mesh.size_mm:.5g}-n{self.mesh.contact_facets}-{stepping}"
+
+    @property
+    def stepping(self) -> str:
+        """How the case's growth steps are cut, in a table's words."""
+        if self.tolerance is None:
+            return f"{self.substeps} sub-steps"
+        return f"tol {self.tolerance:g}"
 
 
 def configured(name: str, case: Case) -> run_config.RunConfig:
     """The shipped run at `case`, its guard on the growth-strain increment included."""
     config = run_config.load(name)
     growth = dataclasses.replace(config.growth, substeps=case.substeps)
+    if case.tolerance is not None:
+        growth = dataclasses.replace(growth, integrator="heun", tolerance=case.tolerance)
     return dataclasses.replace(config, joint=config.joint.replace(mesh=case.mesh), growth=growth)
 
 
@@ -78,13 +92,20 @@ def cases(
     substeps: list[int],
     mesh_substeps: int | None = None,
     substeps_mesh: models.MeshSize | None = None,
+    tolerances: list[float] | None = None,
+    mesh_tolerance: float | None = None,
 ) -> tuple[list, list]:
     """(the mesh sweep at the shipped sub-steps, the sub-step sweep at the shipped mesh),
-    or at the sub-steps and mesh given."""
+    or at the sub-steps and mesh given; with `tolerances`, the time sweep is over
+    adaptive sub-steps at those tolerances, and the mesh sweep at `mesh_tolerance`."""
     shipped = run_config.load(RUNS[dim][1])
     n = shipped.growth.substeps if mesh_substeps is None else mesh_substeps
-    meshes = [Case(coarsest.refined(2**k) if k else coarsest, n) for k in range(levels)]
+    meshes = [
+        Case(coarsest.refined(2**k) if k else coarsest, n, mesh_tolerance) for k in range(levels)
+    ]
     mesh = shipped.joint.mesh if substeps_mesh is None else substeps_mesh
+    if tolerances:
+        return meshes, [Case(mesh, n, tol) for tol in tolerances]
     steps = [Case(mesh, n) for n in substeps]
     return meshes, steps
 
@@ -128,6 +149,11 @@ def run_case(
         "size_mm": case.mesh.size_mm,
         "contact_facets": case.mesh.contact_facets,
         "substeps": case.substeps,
+        "tolerance": case.tolerance,
+        "stepping": case.stepping,
+        "substeps_taken": {
+            name: len(r) - 1 for name, r in rows.items()
+        },
         "numbers": numbers,
         "verdicts": verdicts,
         "wall_s": {k: round(v, 1) for k, v in seconds.items()},
@@ -197,7 +223,7 @@ def markdown(dim: int, meshes: list[dict], steps: list[dict]) -> str:
     lines = [f"# Convergence, {dim}D", ""]
     for title, sweep, label in (
         ("Mesh levels", meshes, lambda c: f"h {c['size_mm']:.4g}, n {c['contact_facets']}"),
-        ("Growth sub-steps", steps, lambda c: f"{c['substeps']} sub-steps"),
+        ("Growth sub-steps", steps, lambda c: c.get("stepping", f"{c['substeps']} sub-steps")),
     ):
         if not sweep:
             continue
@@ -249,6 +275,13 @@ def markdown(dim: int, meshes: list[dict], steps: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _abscissa(case: dict, x: str) -> float:
+    """Where a case stands in a plot: its mesh size, or its sub-steps (1 / tolerance)."""
+    if x != "step":
+        return case[x]
+    return case["substeps"] if not case.get("tolerance") else 1 / case["tolerance"]
+
+
 def plot(path: pathlib.Path, meshes: list[dict], steps: list[dict]) -> None:
     import matplotlib
 
@@ -265,9 +298,9 @@ def plot(path: pathlib.Path, meshes: list[dict], steps: list[dict]) -> None:
         r, c = divmod(i, cols)
         for ax, sweep, x, xlabel in (
             (axes[r, 2 * c], meshes, "size_mm", "h at the joint (mm)"),
-            (axes[r, 2 * c + 1], steps, "substeps", "growth sub-steps"),
+            (axes[r, 2 * c + 1], steps, "step", "growth sub-steps, or 1 / tolerance"),
         ):
-            xs = [s[x] for s in sweep if s["numbers"].get(key) is not None]
+            xs = [_abscissa(s, x) for s in sweep if s["numbers"].get(key) is not None]
             ys = [s["numbers"][key] for s in sweep if s["numbers"].get(key) is not None]
             ax.plot(xs, ys, "o-")
             ax.set_xscale("log", base=2)
@@ -311,6 +344,19 @@ def main(argv=None) -> None:
         default=None,
         help="mesh of the sub-step sweep (default: the shipped runs')",
     )
+    parser.add_argument(
+        "--tolerances",
+        type=float,
+        nargs="+",
+        default=None,
+        help="the time sweep over adaptive sub-steps (growth.integrator = heun) at these",
+    )
+    parser.add_argument(
+        "--mesh-tolerance",
+        type=float,
+        default=None,
+        help="the mesh sweep with adaptive sub-steps at this tolerance",
+    )
     parser.add_argument("--sweep", choices=("both", "mesh", "substeps"), default="both")
     parser.add_argument(
         "--runs",
@@ -332,7 +378,14 @@ def main(argv=None) -> None:
         size, facets = args.substeps_mesh
         substeps_mesh = models.MeshSize(size_mm=size, contact_facets=int(facets))
     mesh_cases, step_cases = cases(
-        args.dim, args.levels, coarsest, args.substeps, args.mesh_substeps, substeps_mesh
+        args.dim,
+        args.levels,
+        coarsest,
+        args.substeps,
+        args.mesh_substeps,
+        substeps_mesh,
+        args.tolerances,
+        args.mesh_tolerance,
     )
     todo = {"both": mesh_cases + step_cases, "mesh": mesh_cases, "substeps": step_cases}[args.sweep]
     done = {}
@@ -348,6 +401,8 @@ def main(argv=None) -> None:
             if args.sweep == "both"
             else args.results / f"convergence-{args.dim}d-{args.sweep}"
         )
+        if args.tolerances or args.mesh_tolerance:
+            stem = stem.with_name(stem.name + "-heun")
         result = {
             "dim": args.dim,
             "ranks": comm.size,

@@ -9,14 +9,15 @@ Two measurements of one run's configuration, at its shipped mesh:
    (pairing and sparsity, elastic assembly, each active-set pass's assembly
    and Krylov solve, stress recovery) and PETSc's event log for the
    preconditioner set-up (PCSetUp) inside the Krylov solves (KSPSolve).
-2. The first growth step, its sub-steps through runs/simulate.py, under
-   cProfile on rank 0: the time in each part of a sub-step by the function
+2. The first sub-step of the first growth step, through runs/simulate.py,
+   under cProfile on rank 0: the time in each part of a sub-step by the function
    that does it (the mesh read back, the poses, the density and rates, the
    fields, the growth solve, the warp, realignment and quality, the shape
    measures, the checkpoint), and PETSc's events again. The shipped 3D runs
    stop at their first sub-step at growth.max_strain_increment = 0.1 (an
-   increment of 0.35): the profile lifts the bound to 1 and takes 2 sub-steps
-   a step, which changes what is grown, not what a sub-step costs.
+   increment of 0.35): the profile lifts the bound to 1 and cuts the step into
+   8 sub-steps (at 2 the growth inverted a cell), which changes what is grown,
+   not what a sub-step costs.
 
 The numbers go to benchmarks/results/profile-<name>-<ranks>ranks.json and
 .md. Run it alone on the machine.
@@ -102,16 +103,16 @@ def profile_pose(name: str, pose: str, comm: MPI.Comm) -> dict:
 
 
 def profile_substeps(name: str, comm: MPI.Comm) -> dict:
-    """The first growth step, 2 sub-steps, under cProfile on rank 0."""
+    """The first sub-step of 8 of the first growth step, under cProfile on rank 0."""
     config = load(name)
-    growth = dataclasses.replace(config.growth, substeps=2, max_strain_increment=1.0)
+    growth = dataclasses.replace(config.growth, substeps=8, max_strain_increment=1.0)
     config = dataclasses.replace(config, growth=growth)
     folder = pathlib.Path(tempfile.mkdtemp(prefix="profile-")) if comm.rank == 0 else None
     folder = pathlib.Path(comm.bcast(str(folder) if folder else None, root=0))
     profiler = cProfile.Profile()
     before = petsc_times()
     profiler.enable()
-    rows = run(config, folder / name, stop_after=1, comm=comm)
+    rows = run(config, folder / name, stop_after=1 / 8, comm=comm)
     profiler.disable()
     petsc = since(before)
     if comm.rank == 0:
@@ -167,7 +168,8 @@ def markdown(result: dict) -> str:
         lines.append(f"| {i} | {p['krylov']} | {p['assembly_s']:.2f} | {p['solve_s']:.2f} |")
     lines += [
         "",
-        f"**The first growth step in {sub['substeps']} sub-steps** ({sub['poses_solved']} pose "
+        f"**The first {sub['substeps']} sub-step(s) of 8 of the first growth step** "
+        f"({sub['poses_solved']} pose "
         f"solves): {sub['wall_s']:.1f} s. Cumulative times of the functions that do each part "
         "(indented: within the poses).",
         "",

@@ -345,7 +345,7 @@ def run(
     config: RunConfig,
     out: pathlib.Path,
     resume: bool = False,
-    stop_after: int | None = None,
+    stop_after: float | None = None,
     comm: MPI.Comm = MPI.COMM_WORLD,
 ) -> list[dict]:
     """Run (or resume) `config` into the folder `out` (collective).
@@ -354,7 +354,9 @@ def run(
         config: the simulation.
         out: its folder.
         resume: go on from the last completed (sub-)step of a run in `out`.
-        stop_after: stop after this step (None: run them all).
+        stop_after: stop once this much growth time is done [steps]: after this
+            step, or, between whole steps, after the sub-step that reaches it (None:
+            run them all).
         comm: the ranks.
 
     Returns:
@@ -423,7 +425,7 @@ def run(
     )
     control = config.growth.control()
     last = config.steps if stop_after is None else min(config.steps, stop_after)
-    while state["completed_steps"] < last:
+    while state.get("time_steps", state["completed_steps"]) < last - 1e-9:
         step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
         t = state.get("time_steps", step - 1 + (substep - 1) / n)
         started = time.perf_counter()

@@ -107,6 +107,18 @@ def test_resume_equals_an_uninterrupted_run(comm, shared_tmp_path):
     assert numbers(resumed) == numbers(whole)
 
 
+def test_a_run_stopped_between_sub_steps_resumes_to_the_same_numbers(comm, shared_tmp_path):
+    """stop_after in growth time: half a step of two sub-steps stops after the first
+    sub-step; the resumed run is the uninterrupted one."""
+    config = configuration()
+    config = dataclasses.replace(config, growth=dataclasses.replace(config.growth, substeps=2))
+    whole = run(config, shared_tmp_path / "whole", comm=comm)
+    part = shared_tmp_path / "part"
+    first = run(config, part, stop_after=0.5, comm=comm)
+    assert [(r["step"], r["substep"]) for r in first] == [("0", "0"), ("1", "1")]
+    assert numbers(run(config, part, resume=True, comm=comm)) == numbers(whole)
+
+
 def test_rows_past_the_state_are_recomputed(comm, shared_tmp_path):
     """A run stopped after writing a step's metrics but before its state."""
     import json

@@ -63,7 +63,7 @@ PARTS = {
     ("growth/law.py", "growth_rates"): "growth rates",
     ("runs/simulate.py", "write_fields"): "fields (XDMF)",
     ("growth/eigenstrain.py", "__init__"): "growth solve: assembly, null space, KSP",
-    ("growth/eigenstrain.py", "solve"): "growth solve: AMG set-up and CG",
+    ("growth/eigenstrain.py", "solve"): "growth solve: multigrid set-up and CG",
     ("growth/warp.py", "warp"): "warp",
     ("growth/realign.py", "realign"): "realignment",
     ("growth/warp.py", "mean_ratio"): "quality",

@@ -12,6 +12,20 @@ independently; cells of other bodies (the capsule) are neither assembled nor
 free: their nodes are held at zero, which is exact because they do not grow
 and share no nodes with the rudiments.
 
+The singular system converges slowly under CG and algebraic multigrid at
+nu = 0.49 (130 iterations at rtol 1e-10 for a 3D joint, 43 % of a sub-step:
+docs/benchmarks.md). rigid_modes = "pinned" (the default) holds, per grown body,
+a statically determinate set of dofs instead (all components at one vertex,
+the components across the line to a second, in 3D one more at a third): the
+reactions there vanish, since the right-hand side carries no net force or
+moment, so the solution differs from the singular system's by a rigid
+motion alone, which the same projection removes. The system is then
+definite, and the contact solver's p-multigrid takes it (solvers/linear.py:
+Chebyshev-smoothed quadratic level, factorised linear level), in 3D as well as
+in 2D: 3-4 times faster than the singular solve under GAMG. "kernel" is the
+singular solve with the kernel attached, as before. Where the linear level is
+too large to factorise, -growth_mg_coarse_pc_type gamg.
+
 2D is plane strain with the out-of-plane strain equal to eps_g, i.e. the
 section thickens with the growth; then sigma = C2 : (eps(u) - eps_g I2) with the
 plane-strain C2, and uniform growth is stress-free as in 3D.
@@ -30,7 +44,7 @@ from petsc4py import PETSc
 
 from models.parameters import CARTILAGE, Material
 from models.tags import RUDIMENTS
-from models.validation import check, number, whole
+from models.validation import check, choice, number, whole
 from solvers import linear
 from solvers.elasticity import stress
 
@@ -42,18 +56,26 @@ class EigenstrainParameters:
     degree: Lagrange degree of the displacement, >= 1.
     rtol: relative residual tolerance of CG, in (0, 1).
     max_iterations: CG iteration limit, >= 1.
+    rigid_modes: how the solve meets the free bodies' rigid motions: "pinned" (held
+        at a few dofs, the tuned multigrid, the rigid part projected out) or
+        "kernel" (the singular system, PETSc's default GAMG): the module docstring.
     """
 
     material: Material = CARTILAGE
     degree: int = 2
     rtol: float = 1e-10
     max_iterations: int = 1000
+    rigid_modes: str = "pinned"
 
     def __post_init__(self):
         check("material", self.material, isinstance(self.material, Material), "a models.Material")
         whole("degree", self.degree, 1)
         number("rtol", self.rtol, 0.0, 1.0, low_open=True, high_open=True)
         whole("max_iterations", self.max_iterations, 1)
+        choice("rigid_modes", self.rigid_modes, RIGID_MODES)
+
+
+RIGID_MODES = ("pinned", "kernel")
 
 
 # The growth solver's defaults; -growth_... options of the user win (solvers/linear.py).
@@ -116,6 +138,50 @@ def rigid_body_modes(V: dolfinx.fem.FunctionSpace, cell_tags, bodies) -> list[do
     return modes
 
 
+def _pins(V: dolfinx.fem.FunctionSpace, cell_tags, body: int) -> list:
+    """Zero conditions on a statically determinate set of dofs of one body: every
+    component at the vertex p0 farthest from its centroid, the components other than
+    the dominant one of p1 - p0 at the vertex p1 farthest from p0, and in 3D the
+    component most normal to the plane of p0, p1 and the vertex p2 farthest from
+    their line. The choice is made on all vertices of the body, the same on every
+    number of ranks."""
+    mesh = V.mesh
+    comm, gdim, tdim = mesh.comm, mesh.geometry.dim, mesh.topology.dim
+    cells = cell_tags.find(body)
+    nodes = np.unique(dolfinx.mesh.entities_to_geometry(mesh, tdim, cells, False).ravel())
+    owned = nodes[nodes < mesh.geometry.index_map().size_local]
+    x = mesh.geometry.x[owned, :gdim]
+    count = comm.allreduce(len(owned), op=MPI.SUM)
+    centroid = comm.allreduce(x.sum(axis=0), op=MPI.SUM) / count
+
+    def farthest(distance: np.ndarray) -> np.ndarray:
+        """The vertex of largest `distance` over all ranks; ties to the lowest coordinates."""
+        best = (-1.0, ()) if len(x) == 0 else (float(distance.max()), ())
+        if len(x):
+            at = np.flatnonzero(distance == distance.max())
+            best = (best[0], min(tuple(-c for c in x[i]) for i in at))
+        value, negated = max(comm.allgather(best))
+        return -np.array(negated)
+
+    p0 = farthest(np.linalg.norm(x - centroid, axis=1))
+    p1 = farthest(np.linalg.norm(x - p0, axis=1))
+    d1 = p1 - p0
+    along = int(np.argmax(np.abs(d1)))
+    picks = [(p0, range(gdim)), (p1, [k for k in range(gdim) if k != along])]
+    if gdim == 3:
+        p2 = farthest(np.linalg.norm(np.cross(x - p0, d1), axis=1))
+        picks.append((p2, [int(np.argmax(np.abs(np.cross(d1, p2 - p0))))]))
+    bcs = []
+    for point, components in picks:
+        for k in components:
+            Vk, _ = V.sub(k).collapse()
+            dofs = dolfinx.fem.locate_dofs_geometrical(
+                (V.sub(k), Vk), lambda y, p=point: np.linalg.norm(y[:gdim].T - p, axis=1) < 1e-12
+            )
+            bcs.append(dolfinx.fem.dirichletbc(PETSc.ScalarType(0), dofs[0], V.sub(k)))
+    return bcs
+
+
 class GrowthProblem:
     """The growth displacement of the bodies for a given growth strain.
 
@@ -160,6 +226,9 @@ class GrowthProblem:
         shared = mesh.comm.allreduce(np.intersect1d(other, mine).size, op=MPI.SUM)
         check("nodes shared by grown and other bodies", shared, shared == 0, "0")
         bcs = [dolfinx.fem.dirichletbc(np.zeros(gdim), other, self.V)]
+        pinned = params.rigid_modes == "pinned"
+        if pinned:
+            bcs += [pin for b in grown for pin in _pins(self.V, cell_tags, b)]
 
         # Held nodes lie in no assembled cell: their diagonal must be added to the pattern.
         pattern = dolfinx.fem.create_sparsity_pattern(a)
@@ -171,24 +240,42 @@ class GrowthProblem:
         self.b = dolfinx.fem.petsc.assemble_vector(L)
         dolfinx.fem.petsc.apply_lifting(self.b, [a], [bcs])
         self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        dolfinx.fem.petsc.set_bc(self.b, bcs)
 
         # The PETSc vectors wrap the modes' arrays: keep the modes alive.
         self._modes = rigid_body_modes(self.V, cell_tags, grown)
         self.nullspace = PETSc.NullSpace().create(
             vectors=[m.x.petsc_vec for m in self._modes], comm=mesh.comm
         )
-        self.A.setNullSpace(self.nullspace)
         self.A.setNearNullSpace(self.nullspace)
-        # Exactly orthogonal in exact arithmetic; this removes the round-off.
+        # Exactly orthogonal in exact arithmetic; this removes the round-off (before the
+        # held and pinned rows take their values).
         self.nullspace.remove(self.b)
+        dolfinx.fem.petsc.set_bc(self.b, bcs)
 
-        self.ksp = PETSc.KSP().create(mesh.comm)
-        linear.set_options(
-            self.ksp, prefix, dict(_OPTIONS, ksp_rtol=params.rtol, ksp_max_it=params.max_iterations)
-        )
-        self.ksp.setOperators(self.A)
-        self.ksp.setFromOptions()
+        if pinned:
+            self.ksp = linear.create_ksp(
+                mesh.comm,
+                self.A,
+                linear.LinearSolverParameters(
+                    # p-multigrid in 3D too: on a 3D hinge 44 iterations and 8.5 s against
+                    # GAMG's 94-132 and 25-31 s, however tuned (docs/benchmarks.md).
+                    method="pmg" if params.degree >= 2 else "gamg",
+                    rtol=params.rtol,
+                    max_iterations=params.max_iterations,
+                    options_prefix=prefix,
+                ),
+                self.V,
+            )
+        else:
+            self.A.setNullSpace(self.nullspace)
+            self.ksp = PETSc.KSP().create(mesh.comm)
+            linear.set_options(
+                self.ksp,
+                prefix,
+                dict(_OPTIONS, ksp_rtol=params.rtol, ksp_max_it=params.max_iterations),
+            )
+            self.ksp.setOperators(self.A)
+            self.ksp.setFromOptions()
 
     def destroy(self) -> None:
         """Free the PETSc objects now (in parallel petsc4py defers it)."""

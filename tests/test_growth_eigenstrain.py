@@ -163,6 +163,29 @@ def test_non_uniform_growth_has_no_support(comm, dim):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
+def test_pinned_rigid_modes_give_the_singular_solve_s_displacement(comm, dim):
+    """rigid_modes = "pinned" (a statically determinate set of dofs held per body,
+    the tuned multigrid, the rigid part projected out) against "kernel" (the
+    singular system): the same displacement, to the solvers' tolerance (rtol 1e-10:
+    measured 2.7e-9 and 6.4e-9 of the largest displacement in 2D and 3D); the test
+    above finds no reaction at any node with the pins."""
+    import dataclasses
+
+    mesh, tags = blocks(comm, dim, n=MESH_SIZE[dim])
+    eps_g = growth_strain(mesh, tags, {1: quadratic, 2: lambda x: 0.02 + 0.01 * x[0]})
+    u = {}
+    for way in ("pinned", "kernel"):
+        problem = GrowthProblem(
+            mesh, tags, eps_g, params=dataclasses.replace(PARAMS, rigid_modes=way)
+        )
+        u[way] = problem.solve().x.array.copy()
+        problem.destroy()
+    scale = comm.allreduce(np.abs(u["kernel"]).max(), op=MPI.MAX)
+    gap = comm.allreduce(np.abs(u["pinned"] - u["kernel"]).max(), op=MPI.MAX)
+    assert gap < 1e-7 * scale
+
+
+@pytest.mark.parametrize("dim", [2, 3])
 def test_bodies_grow_independently_and_the_capsule_not_at_all(comm, dim):
     """Proximal grows, distal does not, a capsule (tag 3) is given a growth
     strain that must be ignored: only the proximal block moves."""

@@ -341,6 +341,130 @@ def config_text(config: RunConfig) -> str:
     return text
 
 
+def evaluate_rates(
+    jm: models.JointMesh,
+    config: RunConfig,
+    phase,
+    state: dict,
+    frames0: dict,
+    density: DensityParameters,
+    label: str,
+) -> Evaluation:
+    """The growth rates of the mesh's shape now: its poses solved, the density and
+    the law's rates per unit growth time; on the first loaded evaluation of a run
+    whose share is given, the weight that gives it, kept in `state`.
+
+    Raises:
+        RunError: on every rank, naming `label`, from a pose that fails.
+    """
+    kind = Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC
+    poses = {}
+    for name in phase.poses:
+        try:
+            poses[name] = load_pose(
+                jm,
+                config.joint,
+                config.joint_at(name),
+                config.loading,
+                config.solver,
+                f"{label} pose {name}",
+            )
+        except (PoseError, ActiveSetError, KrylovError) as error:
+            # Raised on every rank alike (the solvers' tests are on reduced values): the
+            # run can stop cleanly, with the steps already written kept.
+            raise RunError(str(error)) from error
+    cd = density_field(jm, frames0, density)
+    W = cd.function_space
+    sigmas = []
+    for p in poses.values():
+        s = dolfinx.fem.Function(W)
+        s.x.array[:] = p.sigma_h
+        sigmas.append(s)
+    stimulated = stimulated_nodes(jm, W, frames0, config.growth.support_band_mm)
+    law = GrowthLawParameters(dt_steps=1.0, stimulus=config.growth.stimulus)
+    if sigmas and config.growth.biological_share is not None and "weight_per_MPa" not in state:
+        state["weight_per_MPa"] = calibrated_weight(
+            cd, sigmas, kind, jm.cell_tags, config.growth.biological_share, law, stimulated
+        )
+    law = dataclasses.replace(
+        law, weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa)
+    )
+    rates = growth_rates(cd, sigmas, kind, law, stimulated)
+    return Evaluation(poses, cd, rates, sum(p.timings["solve_s"] for p in poses.values()))
+
+
+def pose_columns(poses: dict, capsule: bool) -> dict:
+    """The metrics.csv columns of a sub-step's poses."""
+    row = {}
+    for name, p in poses.items():
+        row.update(
+            {
+                f"pose_{name}_force_mN": p.force_mN,
+                f"pose_{name}_peak_compression_MPa": p.peak_compression_MPa,
+                f"pose_{name}_peak_contact_MPa": p.peak_contact_MPa,
+                f"pose_{name}_peak_support_MPa": p.peak_support_MPa,
+                f"pose_{name}_contact_area_mm2": p.contact_area_mm2,
+                f"pose_{name}_active_set_iterations": p.active_set_iterations,
+                f"pose_{name}_krylov_iterations": p.krylov_iterations,
+                f"pose_{name}_solve_s": p.timings["solve_s"],
+            }
+        )
+        if capsule:
+            row[f"pose_{name}_capsule_force_mN"] = p.capsule_force_mN
+    return row
+
+
+def substep_fields(start: Evaluation, increment: np.ndarray) -> dict[str, np.ndarray]:
+    """The nodal fields of a sub-step: sigma_h per pose and their mean, the density
+    and the rates at its start, and the growth strain it grew by."""
+    fields = {f"sigma_h_{name}_MPa": p.sigma_h for name, p in start.poses.items()}
+    if start.poses:
+        fields["sigma_h_mean_MPa"] = np.mean([p.sigma_h for p in start.poses.values()], axis=0)
+    fields.update(
+        Cd_per_step=start.cd.x.array,
+        growth_rate_biological=start.rates.biological.x.array,
+        growth_rate_mechanical=start.rates.mechanical.x.array,
+        growth_strain=increment,
+    )
+    return fields
+
+
+def _make_folders(out: pathlib.Path) -> None:
+    (out / "checkpoint").mkdir(parents=True, exist_ok=True)
+    (out / "fields").mkdir(exist_ok=True)
+    (out / "profiles").mkdir(exist_ok=True)
+
+
+def _start(
+    config: RunConfig, out: pathlib.Path, text: str, cols: list[str], comm: MPI.Comm
+) -> dict:
+    """The start of a new run in `out`: its first mesh, checkpointed, its shape
+    measured, config.toml, versions.json and the first row; the state (collective)."""
+    jm = initial_mesh(config, comm)
+    rest_approach = approach_distance(jm.mesh, jm.facet_tags, load_direction(config.joint))
+    checkpoint.save(jm, out / "checkpoint" / "step-0000.msh")
+    frames0 = models.layout(config.joint)
+    shape, profiles = shape_columns(jm, frames0, config.joint.rudiment.radius_mm)
+    rows = [{"step": 0, "substep": 0, "time_steps": 0.0, "phase": "initial", **shape}]
+    stack = versions()
+
+    def write_start():
+        write_profiles(out / "profiles" / "step-0000.csv", profiles)
+        write_text_atomically(out / "config.toml", text)
+        write_text_atomically(out / "versions.json", json.dumps(stack, indent=2) + "\n")
+        write_metrics(out / "metrics.csv", cols, rows)
+
+    on_rank(comm, 0, write_start, WriteError, f"cannot write the start of the run in {out}")
+    state = {
+        "completed_steps": 0,
+        "completed_substeps": 0,
+        "rest_approach_mm": rest_approach,
+        "mesh": "checkpoint/step-0000.msh",
+    }
+    checkpoint.write_state(out / "state.json", state, comm)
+    return state
+
+
 def run(
     config: RunConfig,
     out: pathlib.Path,
@@ -380,12 +504,8 @@ def run(
             f"{recorded} differs from {config.source}: a resumed run must use its own configuration"
         )
 
-    def make_folders():
-        (out / "checkpoint").mkdir(parents=True, exist_ok=True)
-        (out / "fields").mkdir(exist_ok=True)
-        (out / "profiles").mkdir(exist_ok=True)
-
-    on_rank(comm, 0, make_folders, RunError, f"cannot create the run's folders in {out}")
+    folders = f"cannot create the run's folders in {out}"
+    on_rank(comm, 0, lambda: _make_folders(out), RunError, folders)
 
     frames0 = models.layout(config.joint)
     radius0 = config.joint.rudiment.radius_mm
@@ -393,27 +513,7 @@ def run(
     n = config.growth.substeps
     cols = columns(config)
     if state is None:
-        jm = initial_mesh(config, comm)
-        rest_approach = approach_distance(jm.mesh, jm.facet_tags, rest_direction)
-        checkpoint.save(jm, out / "checkpoint" / "step-0000.msh")
-        shape, profiles = shape_columns(jm, frames0, radius0)
-        rows = [{"step": 0, "substep": 0, "time_steps": 0.0, "phase": "initial", **shape}]
-        stack = versions()
-
-        def write_start():
-            write_profiles(out / "profiles" / "step-0000.csv", profiles)
-            write_text_atomically(out / "config.toml", text)
-            write_text_atomically(out / "versions.json", json.dumps(stack, indent=2) + "\n")
-            write_metrics(metrics_path, cols, rows)
-
-        on_rank(comm, 0, write_start, WriteError, f"cannot write the start of the run in {out}")
-        state = {
-            "completed_steps": 0,
-            "completed_substeps": 0,
-            "rest_approach_mm": rest_approach,
-            "mesh": "checkpoint/step-0000.msh",
-        }
-        checkpoint.write_state(state_path, state, comm)
+        state = _start(config, out, text, cols, comm)
     # Rows past the last completed sub-step were written by a run stopped before
     # its state: they are recomputed.
     rows = [r for r in read_metrics(metrics_path) if _done(r, state)]
@@ -437,49 +537,12 @@ def run(
                 f"{error} (--resume needs the files of the run as it left them)"
             ) from error
         phase = config.phase_of_step(step)
-        kind = Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC
         where = f"{config.name} step {step}" + (f" sub-step {substep}/{n}" if n > 1 else "")
         if control.integrator == "heun":
             where = f"{config.name} step {step} sub-step {substep} (t = {t:.6g} steps)"
 
         def evaluate(label: str = where) -> Evaluation:
-            """The rates at the mesh's shape now (the poses solved)."""
-            poses = {}
-            for name in phase.poses:
-                try:
-                    poses[name] = load_pose(
-                        jm,
-                        config.joint,
-                        config.joint_at(name),
-                        config.loading,
-                        config.solver,
-                        f"{label} pose {name}",
-                    )
-                except (PoseError, ActiveSetError, KrylovError) as error:
-                    # Raised on every rank alike (the solvers' tests are on reduced values):
-                    # the run can stop cleanly, with the steps already written kept.
-                    raise RunError(str(error)) from error
-            cd = density_field(jm, frames0, density)
-            W = cd.function_space
-            sigmas = []
-            for p in poses.values():
-                s = dolfinx.fem.Function(W)
-                s.x.array[:] = p.sigma_h
-                sigmas.append(s)
-            stimulated = stimulated_nodes(jm, W, frames0, config.growth.support_band_mm)
-            law = GrowthLawParameters(dt_steps=1.0, stimulus=config.growth.stimulus)
-            if sigmas and config.growth.biological_share is not None:
-                if "weight_per_MPa" not in state:
-                    state["weight_per_MPa"] = calibrated_weight(
-                        cd, sigmas, kind, jm.cell_tags, config.growth.biological_share, law,
-                        stimulated,
-                    )
-            law = dataclasses.replace(
-                law, weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa)
-            )
-            rates = growth_rates(cd, sigmas, kind, law, stimulated)
-            contact_s = sum(p.timings["solve_s"] for p in poses.values())
-            return Evaluation(poses, cd, rates, contact_s)
+            return evaluate_rates(jm, config, phase, state, frames0, density, label)
 
         start = evaluate()
         W = start.cd.function_space
@@ -563,36 +626,14 @@ def run(
             "error_estimate": "" if sub.error is None else sub.error,
             "rejected_substeps": sub.rejected,
         }
-        for name, p in start.poses.items():
-            row.update(
-                {
-                    f"pose_{name}_force_mN": p.force_mN,
-                    f"pose_{name}_peak_compression_MPa": p.peak_compression_MPa,
-                    f"pose_{name}_peak_contact_MPa": p.peak_contact_MPa,
-                    f"pose_{name}_peak_support_MPa": p.peak_support_MPa,
-                    f"pose_{name}_contact_area_mm2": p.contact_area_mm2,
-                    f"pose_{name}_active_set_iterations": p.active_set_iterations,
-                    f"pose_{name}_krylov_iterations": p.krylov_iterations,
-                    f"pose_{name}_solve_s": p.timings["solve_s"],
-                }
-            )
-            if config.joint.capsule is not None:
-                row[f"pose_{name}_capsule_force_mN"] = p.capsule_force_mN
+        row.update(pose_columns(start.poses, config.joint.capsule is not None))
         # The rates at the sub-step's start, and the strain it grew by, on its start shape.
         with at_geometry(jm.mesh, start_x):
             for body in RUDIMENTS:
                 row[f"{body.name.lower()}_biological_share"] = biological_share(
                     start.rates, jm.cell_tags, int(body)
                 )
-        fields = {f"sigma_h_{name}_MPa": p.sigma_h for name, p in start.poses.items()}
-        if start.poses:
-            fields["sigma_h_mean_MPa"] = np.mean([p.sigma_h for p in start.poses.values()], axis=0)
-        fields.update(
-            Cd_per_step=start.cd.x.array,
-            growth_rate_biological=start.rates.biological.x.array,
-            growth_rate_mechanical=start.rates.mechanical.x.array,
-            growth_strain=sub.increment,
-        )
+        fields = substep_fields(start, sub.increment)
         output_started = time.perf_counter()
         with at_geometry(jm.mesh, start_x):
             write_fields(

@@ -280,7 +280,8 @@ def test_adapted_sub_steps_resume_to_the_numbers_of_an_uninterrupted_run(comm, s
     assert any(int(r["rejected_substeps"]) > 0 for r in substeps)  # the first one, here
     ends = [float(r["time_steps"]) for r in substeps if r["time_steps"] in ("1", "2")]
     assert ends == [1.0, 2.0]
-    assert sum(float(r["dt_steps"]) for r in substeps) == pytest.approx(2.0, abs=1e-12)
+    # metrics.csv holds 10 digits: the lengths add up to the two steps to that.
+    assert sum(float(r["dt_steps"]) for r in substeps) == pytest.approx(2.0, abs=1e-8)
 
 
 def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path):

@@ -138,45 +138,48 @@ def rigid_body_modes(V: dolfinx.fem.FunctionSpace, cell_tags, bodies) -> list[do
     return modes
 
 
-def _pins(V: dolfinx.fem.FunctionSpace, cell_tags, body: int) -> list:
-    """Zero conditions on a statically determinate set of dofs of one body: every
+def _pinned_points(mesh: dolfinx.mesh.Mesh, cell_tags, body: int) -> list:
+    """A statically determinate set of dofs of one body, as (point, component): every
     component at the vertex p0 farthest from its centroid, the components other than
     the dominant one of p1 - p0 at the vertex p1 farthest from p0, and in 3D the
     component most normal to the plane of p0, p1 and the vertex p2 farthest from
-    their line. The choice is made on all vertices of the body, the same on every
-    number of ranks."""
-    mesh = V.mesh
+    their line. Chosen among all the body's vertices, the same on any number of ranks
+    (ties go to the smallest coordinates)."""
     comm, gdim, tdim = mesh.comm, mesh.geometry.dim, mesh.topology.dim
-    cells = cell_tags.find(body)
-    nodes = np.unique(dolfinx.mesh.entities_to_geometry(mesh, tdim, cells, False).ravel())
-    owned = nodes[nodes < mesh.geometry.index_map().size_local]
-    x = mesh.geometry.x[owned, :gdim]
-    count = comm.allreduce(len(owned), op=MPI.SUM)
+    nodes = np.unique(
+        dolfinx.mesh.entities_to_geometry(mesh, tdim, cell_tags.find(body), False).ravel()
+    )
+    x = mesh.geometry.x[nodes[nodes < mesh.geometry.index_map().size_local], :gdim]
+    count = comm.allreduce(len(x), op=MPI.SUM)
     centroid = comm.allreduce(x.sum(axis=0), op=MPI.SUM) / count
 
     def farthest(distance: np.ndarray) -> np.ndarray:
-        """The vertex of largest `distance` over all ranks; ties to the lowest coordinates."""
-        best = (-1.0, ()) if len(x) == 0 else (float(distance.max()), ())
-        if len(x):
-            at = np.flatnonzero(distance == distance.max())
-            best = (best[0], min(tuple(-c for c in x[i]) for i in at))
-        value, negated = max(comm.allgather(best))
-        return -np.array(negated)
+        at = np.flatnonzero(distance == distance.max()) if len(x) else []
+        candidates = [c for part in comm.allgather([(distance[i], tuple(x[i])) for i in at])
+                      for c in part]
+        return np.array(min(candidates, key=lambda c: (-c[0], c[1]))[1])
 
     p0 = farthest(np.linalg.norm(x - centroid, axis=1))
     p1 = farthest(np.linalg.norm(x - p0, axis=1))
     d1 = p1 - p0
     along = int(np.argmax(np.abs(d1)))
-    picks = [(p0, range(gdim)), (p1, [k for k in range(gdim) if k != along])]
+    pins = [(p0, k) for k in range(gdim)] + [(p1, k) for k in range(gdim) if k != along]
     if gdim == 3:
         p2 = farthest(np.linalg.norm(np.cross(x - p0, d1), axis=1))
-        picks.append((p2, [int(np.argmax(np.abs(np.cross(d1, p2 - p0))))]))
+        pins.append((p2, int(np.argmax(np.abs(np.cross(d1, p2 - p0))))))
+    return pins
+
+
+def _pins(V: dolfinx.fem.FunctionSpace, cell_tags, bodies) -> list:
+    """Zero conditions on the pinned dofs of each of `bodies` (_pinned_points)."""
+    gdim = V.mesh.geometry.dim
+    components = [V.sub(k).collapse()[0] for k in range(gdim)]
     bcs = []
-    for point, components in picks:
-        for k in components:
-            Vk, _ = V.sub(k).collapse()
+    for body in bodies:
+        for point, k in _pinned_points(V.mesh, cell_tags, body):
             dofs = dolfinx.fem.locate_dofs_geometrical(
-                (V.sub(k), Vk), lambda y, p=point: np.linalg.norm(y[:gdim].T - p, axis=1) < 1e-12
+                (V.sub(k), components[k]),
+                lambda y, p=point: np.linalg.norm(y[:gdim].T - p, axis=1) < 1e-12,
             )
             bcs.append(dolfinx.fem.dirichletbc(PETSc.ScalarType(0), dofs[0], V.sub(k)))
     return bcs
@@ -228,7 +231,7 @@ class GrowthProblem:
         bcs = [dolfinx.fem.dirichletbc(np.zeros(gdim), other, self.V)]
         pinned = params.rigid_modes == "pinned"
         if pinned:
-            bcs += [pin for b in grown for pin in _pins(self.V, cell_tags, b)]
+            bcs += _pins(self.V, cell_tags, grown)
 
         # Held nodes lie in no assembled cell: their diagonal must be added to the pattern.
         pattern = dolfinx.fem.create_sparsity_pattern(a)

@@ -628,14 +628,13 @@ def run(
         }
         row.update(pose_columns(start.poses, config.joint.capsule is not None))
         # The rates at the sub-step's start, and the strain it grew by, on its start shape.
+        output_started = time.perf_counter()
         with at_geometry(jm.mesh, start_x):
             for body in RUDIMENTS:
                 row[f"{body.name.lower()}_biological_share"] = biological_share(
                     start.rates, jm.cell_tags, int(body)
                 )
-        fields = substep_fields(start, sub.increment)
-        output_started = time.perf_counter()
-        with at_geometry(jm.mesh, start_x):
+            fields = substep_fields(start, sub.increment)
             write_fields(
                 out / _mesh_name("fields", step, substep, ends_step), jm.mesh, fields, W, t_end
             )

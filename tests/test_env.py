@@ -63,6 +63,7 @@ def sandbox(tmp_path):
         )
 
     setup.env, setup.roots = env, tmp_path / "cache" / "joint-morphogenesis"
+    setup.variables = variables
     setup.builds = lambda: (tmp_path / "builds.log").read_text().split()
     return setup
 
@@ -111,9 +112,7 @@ def test_two_first_calls_at_once_build_once(sandbox):
     calls = [
         subprocess.Popen(
             ["bash", str(sandbox.env / "setup")],
-            env={**os.environ, "PATH": f"{sandbox.env.parent / 'bin'}:{os.environ['PATH']}",
-                 "XDG_CACHE_HOME": str(sandbox.roots.parent), "STUB_SECONDS": "1",
-                 "STUB_LOG": str(sandbox.env.parent / "builds.log")},
+            env={**sandbox.variables, "STUB_SECONDS": "1"},
             stderr=subprocess.PIPE,
         )
         for _ in range(2)

@@ -77,7 +77,7 @@ class Case:
 
 
 def configured(name: str, case: Case) -> run_config.RunConfig:
-    """The shipped run at `case`, its guard on the growth-strain increment included."""
+    """The shipped run at `case`, its bound on the growth-strain increment included."""
     config = run_config.load(name)
     growth = dataclasses.replace(config.growth, substeps=case.substeps)
     if case.tolerance is not None:
@@ -132,8 +132,8 @@ def run_case(
             try:
                 rows[name] = run(config, folder, resume=True, comm=comm)
             except RunError as error:
-                # The guard on the growth-strain increment, say: the case has no
-                # numbers for this run, and the study says why.
+                # A failed solve, say: the case has no numbers for this run, and the
+                # study says why.
                 stopped[name] = str(error)
                 if comm.rank == 0:
                     print(f"[convergence] {case.name} {name}: stopped: {error}", flush=True)

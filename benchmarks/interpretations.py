@@ -39,7 +39,7 @@ from models.layout import load_direction
 from models.parameters import DIRECTIONS, PIVOTS
 from runs import checkpoint
 from runs import config as run_config
-from runs.batch import finished, run_within_guard
+from runs.batch import finished, run_or_read
 from runs.measures.outcomes import assess
 from runs.metrics import read_metrics
 from runs.simulate import RunError
@@ -108,11 +108,14 @@ def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
             comm.barrier()
             continue
         try:
-            _, substeps = run_within_guard(config, target, comm)
+            _, substeps = run_or_read(config, target, comm)
             if comm.rank == 0:
                 (target / "signature.json").write_text(signature(config))
             if substeps != config.growth.substeps:
-                notes[name] = f"ran with growth.substeps = {substeps}, which the guard asked for"
+                notes[name] = (
+                    f"took up to {substeps} sub-steps a step (growth.substeps = "
+                    f"{config.growth.substeps}, shortened to growth.max_strain_increment)"
+                )
         except RunError as error:
             skipped[name] = str(error)
         if comm.rank == 0:
@@ -275,7 +278,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     if not args.report_only:
-        run_within_guard(run_config.load(BIOLOGICAL), args.out / BIOLOGICAL, comm)
+        run_or_read(run_config.load(BIOLOGICAL), args.out / BIOLOGICAL, comm)
         for values in itertools.product(
             args.pivot, args.direction, args.stimulus, args.support_band_mm
         ):

@@ -24,7 +24,7 @@ import tomllib
 from mpi4py import MPI
 
 from runs import config as run_config
-from runs.batch import run_within_guard
+from runs.batch import run_or_read
 from runs.measures.outcomes import assess, outcome_numbers
 
 # What a verdict must clear to count (docs/convergence.md): a depth, a ratio.
@@ -79,7 +79,7 @@ def sweep(analysis: dict, out: pathlib.Path, comm: MPI.Comm) -> dict:
         rows, substeps = {}, {}
         for name in [analysis["reference"], *analysis["runs"]]:
             config = run_config.with_options(run_config.load(name), {analysis["option"]: value})
-            rows[name], substeps[name] = run_within_guard(config, folder / name, comm)
+            rows[name], substeps[name] = run_or_read(config, folder / name, comm)
         per_value.append(
             {
                 "value": value,
@@ -158,8 +158,8 @@ def markdown(results: list[dict]) -> str:
             lines.append(f"| {k} | " + " | ".join(cells) + " |")
         cells = [", ".join(str(s) for s in p["substeps"].values()) for p in r["per_value"]]
         lines.append(
-            f"| growth.substeps of {', '.join(r['per_value'][0]['substeps'])} (the guard "
-            "raises them past the shipped) | " + " | ".join(cells) + " |"
+            f"| most sub-steps a step of {', '.join(r['per_value'][0]['substeps'])} (shortened "
+            "to growth.max_strain_increment past the shipped count) | " + " | ".join(cells) + " |"
         )
         lines.append("")
         if r.get("every_number"):

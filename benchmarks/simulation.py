@@ -8,6 +8,10 @@ run and, per (sub-)step, the seconds in contact solves, growth solve (with warp
 and realignment), remesh and output, with their totals, their shares of the
 run, and the mean time of one pose's contact solve. `--steps N` stops after N
 of the paper's steps (a part of a long 3D run; the JSON says how many ran).
+`--keep FOLDER` runs into FOLDER/<name> instead and keeps it, resuming a run
+stopped there (a 3D run longer than a session): the times are then the sum of
+its sub-steps' own wall times, whichever process ran them, and the JSON says
+how many processes that took.
 """
 
 import argparse
@@ -26,13 +30,19 @@ from runs.simulate import code_version, run
 PARTS = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
 
-def benchmark(name: str, comm: MPI.Comm, steps: int | None = None) -> dict:
+def benchmark(
+    name: str, comm: MPI.Comm, steps: int | None = None, keep: pathlib.Path | None = None
+) -> dict:
     config = load(name)
-    folder = pathlib.Path(tempfile.mkdtemp(prefix=f"bench-{name}-")) if comm.rank == 0 else None
-    folder = pathlib.Path(comm.bcast(str(folder) if folder else None, root=0))
+    if keep is None:
+        folder = pathlib.Path(tempfile.mkdtemp(prefix=f"bench-{name}-")) if comm.rank == 0 else None
+        folder = pathlib.Path(comm.bcast(str(folder) if folder else None, root=0))
+    else:
+        folder = keep
     comm.barrier()
+    resumed = (folder / name / "state.json").is_file()
     started = time.perf_counter()
-    rows = run(config, folder / name, stop_after=steps, comm=comm)
+    rows = run(config, folder / name, resume=resumed, stop_after=steps, comm=comm)
     total = time.perf_counter() - started
     per_step = [
         {
@@ -44,9 +54,11 @@ def benchmark(name: str, comm: MPI.Comm, steps: int | None = None) -> dict:
         }
         for r in rows[1:]
     ]
-    if comm.rank == 0:
+    if comm.rank == 0 and keep is None:
         shutil.rmtree(folder)
     totals = {p: sum(s[p] for s in per_step) for p in PARTS}
+    if keep is not None:
+        total = totals["wall_s"]
     poses = sum(s["poses"] for s in per_step)
     return {
         "config": name,
@@ -54,9 +66,12 @@ def benchmark(name: str, comm: MPI.Comm, steps: int | None = None) -> dict:
         "ranks": comm.size,
         "mesh": str(config.joint.mesh),
         "substeps": config.growth.substeps,
+        "substeps_run": len(per_step),  # shortened to the increment bound where it asked
         "steps_run": per_step[-1]["step"] if per_step else 0,
         "steps": config.steps,
         "total_s": total,
+        "kept_in": None if keep is None else str(keep / name),
+        "started_before": resumed,  # resumed from a run that an earlier process began
         "totals": totals,
         "shares": {p: totals[p] / totals["wall_s"] for p in PARTS if p != "wall_s"},
         "poses_solved": poses,
@@ -73,11 +88,14 @@ def main(argv: list[str]) -> None:
     parser.add_argument(
         "--steps", type=int, default=None, help="stop after this many of the paper's steps"
     )
+    parser.add_argument(
+        "--keep", type=pathlib.Path, default=None, help="run into and keep KEEP/<name>, resumed"
+    )
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     out = pathlib.Path(__file__).parent / "results"
     for name in args.names:
-        result = benchmark(name, comm, args.steps)
+        result = benchmark(name, comm, args.steps, args.keep)
         if comm.rank == 0:
             out.mkdir(exist_ok=True)
             part = "" if args.steps is None else f"-{args.steps}steps"

@@ -9,9 +9,12 @@ increment built from rates, and realigns it (growth/step.py). Two ways:
 
 - "fixed": `substeps` equal sub-steps a step, each growing by dt eps_dot(X)
   at its start (explicit Euler, first order): the paper's own stepping at
-  substeps = 1, the project's before adaptive steps. Its increments are
-  bounded by max_strain_increment, and a sub-step above the bound stops the
-  run (runs/simulate.py) with the count that would keep under it.
+  substeps = 1, the project's before adaptive steps. A sub-step whose
+  largest increment would exceed max_increment is shortened to meet it
+  (`bounded`), from the rates already taken; the next one tries 1/substeps
+  again, and the last of a step ends on it (`within_step`). A fast phase (the
+  3D static tip) thus takes more sub-steps than a slow one, and no run is
+  redone from its start with a larger count.
 - "heun": the explicit trapezoidal rule, second order, with an embedded
   first-order error estimate. From X, a predictor grows dt eps_dot(X) to X*
   (as "fixed" would), the rates are taken again at X*, the shape is put back,
@@ -150,8 +153,7 @@ def heun(
     fastest = largest(r0)
     rejected = 0
     while True:
-        if fastest * dt > control.max_increment:
-            dt = control.max_increment / fastest
+        dt = bounded(dt, fastest, control)
         if dt < control.min_dt_steps:
             raise StepTooShort(
                 f"the sub-step fell to {dt:.3g} steps, below {control.min_dt_steps}, without "
@@ -189,6 +191,14 @@ def _factor(error: float, control: StepControl) -> float:
     if error == 0:
         return GROW
     return min(GROW, max(SHRINK, SAFETY * math.sqrt(control.tolerance / error)))
+
+
+def bounded(dt: float, fastest: float, control: StepControl) -> float:
+    """The longest sub-step up to `dt` [steps] whose largest increment, at the largest
+    rate `fastest` [1/step], stays within control.max_increment."""
+    if fastest * dt > control.max_increment:
+        return control.max_increment / fastest
+    return dt
 
 
 def within_step(t: float, dt: float, step_end: float) -> float:

@@ -1,25 +1,22 @@
-"""Runs of a sweep: read back when finished, else run, with the sub-steps the guard asks.
+"""Runs of a sweep: read back when finished, else run (or resumed).
 
 A sweep (benchmarks/interpretations.py, benchmarks/sensitivity.py) changes an
 option of a shipped run, which may then grow faster than the shipped sub-steps
-allow (runs/simulate.py stops such a run at growth.max_strain_increment). Here
-the run is then made again with the sub-steps the guard named: a study keeps
-every run within the bound its convergence was shown for, and says where it
-needed more. The stopped run is kept beside, renamed, never removed.
+allow: its sub-steps are then shortened to growth.max_strain_increment
+(growth/integrator.py), and the sweep says how many a step it took.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import pathlib
-import re
+from collections import Counter
 
 from mpi4py import MPI
 
 from runs import checkpoint
-from runs.config import MAX_SUBSTEPS, RunConfig
+from runs.config import RunConfig
 from runs.metrics import read_metrics
-from runs.simulate import GrowthIncrementError, run
+from runs.simulate import run
 
 
 def finished(folder: pathlib.Path, config: RunConfig) -> bool:
@@ -28,19 +25,14 @@ def finished(folder: pathlib.Path, config: RunConfig) -> bool:
     return state is not None and state["completed_steps"] == config.steps
 
 
-def recorded_substeps(folder: pathlib.Path) -> int | None:
-    """The sub-steps the run in `folder` was started with (its config.toml), or None."""
-    recorded = folder / "config.toml"
-    if not recorded.is_file():
-        return None
-    found = re.search(r"^#   growth\.substeps = (\d+)$", recorded.read_text(), re.MULTILINE)
-    return int(found.group(1)) if found else None
+def most_substeps(rows: list[dict]) -> int:
+    """The most sub-steps any growth step of a run's metrics took."""
+    counts = Counter(int(r["step"]) for r in rows if int(r["step"]) > 0)
+    return max(counts.values(), default=0)
 
 
-def run_within_guard(
-    config: RunConfig, folder: pathlib.Path, comm: MPI.Comm
-) -> tuple[list[dict], int]:
-    """The run's metrics, and the sub-steps it took.
+def run_or_read(config: RunConfig, folder: pathlib.Path, comm: MPI.Comm) -> tuple[list[dict], int]:
+    """The run's metrics, and the most sub-steps a step of it took.
 
     Args:
         config: the run.
@@ -48,27 +40,13 @@ def run_within_guard(
         comm: the ranks.
 
     Returns:
-        (the rows of metrics.csv, growth.substeps of the run that finished).
+        (the rows of metrics.csv, the most sub-steps of a step).
 
     Raises:
-        RunError: any stop but the growth-increment guard, or the guard past
-            growth.substeps = MAX_SUBSTEPS.
+        RunError: from the run.
     """
-    n = recorded_substeps(folder)
-    if n is not None and n != config.growth.substeps:
-        # Raised by an earlier call: go on with what the folder's run was started with.
-        config = dataclasses.replace(config, growth=dataclasses.replace(config.growth, substeps=n))
-    while True:
-        if finished(folder, config):
-            return read_metrics(folder / "metrics.csv"), config.growth.substeps
-        try:
-            return run(config, folder, resume=True, comm=comm), config.growth.substeps
-        except GrowthIncrementError as stop:
-            n = config.growth.substeps
-            if stop.substeps_needed > MAX_SUBSTEPS:
-                raise
-            if comm.rank == 0:
-                folder.rename(folder.with_name(f"{folder.name}.stopped-substeps{n}"))
-            comm.barrier()
-            growth = dataclasses.replace(config.growth, substeps=stop.substeps_needed)
-            config = dataclasses.replace(config, growth=growth)
+    if finished(folder, config):
+        rows = read_metrics(folder / "metrics.csv")
+    else:
+        rows = run(config, folder, resume=True, comm=comm)
+    return rows, most_substeps(rows)

@@ -1,10 +1,12 @@
 """Checkpoints of a growing joint.
 
 A checkpoint is the joint's current mesh as a Gmsh file (binary .msh 4.1: the
-coordinates exactly) plus a small JSON state. Every step of a run starts from
-the checkpoint of the previous one, read back from disk, whether the run was
-interrupted or not: so a resumed run computes exactly what an uninterrupted
-one does. Files are written atomically (runs/atomic.py).
+coordinates exactly) plus a small JSON state, and, where the poses start from
+their last solves, those solves' states (solvers/warm_start.py) as one .npz
+file. Every step of a run starts from the checkpoint of the previous one, read
+back from disk, whether the run was interrupted or not: so a resumed run
+computes exactly what an uninterrupted one does. Files are written atomically
+(runs/atomic.py).
 """
 
 from __future__ import annotations
@@ -76,6 +78,33 @@ def load(
     with gmsh_session(comm, "checkpoint", rank):
         on_rank(comm, rank, read, CheckpointError, f"checkpoint {path}")
         return distribute(joint, comm, rank)
+
+
+def save_arrays(path: pathlib.Path, arrays: dict[str, np.ndarray], comm: MPI.Comm) -> None:
+    """Write named arrays, the same on every rank, as one .npz file from rank 0,
+    atomically (collective)."""
+
+    def write():
+        def to(tmp: pathlib.Path):
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+
+        replace_atomically(to, path)
+
+    on_rank(comm, 0, write, CheckpointError, f"cannot write {path}")
+
+
+def load_arrays(path: pathlib.Path) -> dict[str, np.ndarray]:
+    """The arrays `save_arrays` wrote (every rank reads them).
+
+    Raises:
+        CheckpointError: if the file is missing or not such a file (on every rank alike).
+    """
+    try:
+        with np.load(path) as data:
+            return {key: data[key] for key in data.files}
+    except (OSError, ValueError) as error:
+        raise CheckpointError(f"{path} cannot be read: {error}") from error
 
 
 def write_state(path: pathlib.Path, state: dict, comm: MPI.Comm) -> None:

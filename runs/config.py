@@ -169,13 +169,13 @@ class Growth:
     the rates, grows, warps and realigns (1: the paper's steps as they are).
     The default, 4, is where the 2D paper runs' midline depths and verdicts
     stop moving with the sub-step (docs/convergence.md).
-    max_strain_increment: a sub-step whose largest nodal growth-strain
-    increment |eps_g| exceeds this stops the run, naming the substeps that
-    would keep it under: the growth is applied as a small-strain eigenstrain,
-    linear in eps_g, with the rates frozen over the sub-step, so an increment
-    of order 1 gives a shape that depends on how the step was cut. The
-    default, 0.1, lets the converged 2D runs through and stops those cut too
-    coarsely (docs/convergence.md).
+    max_strain_increment: the largest nodal growth-strain increment |eps_g| of
+    a sub-step; one that would exceed it is made shorter, from the same shape
+    (growth/integrator.py): the growth is applied as a small-strain
+    eigenstrain, linear in eps_g, with the rates frozen over the sub-step, so
+    an increment of order 1 gives a shape that depends on how the step was
+    cut. At the default, 0.1, the 2D paper runs take their 4 sub-steps a step
+    and the 3D static tip takes more (docs/convergence.md).
     stimulus: which sigma_h drives eps_m, the paper's "sh is the compressive
     hydrostatic stress": "signed" (tension inverts the effect) or "compressive"
     (min(sigma_h, 0): tension neither promotes nor inhibits).

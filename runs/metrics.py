@@ -36,6 +36,7 @@ def columns(config: RunConfig) -> list[str]:
             f"pose_{p}_active_set_iterations",
             f"pose_{p}_krylov_iterations",
             f"pose_{p}_solve_s",
+            f"pose_{p}_warm_start",
         ]
         if config.joint.capsule is not None:
             cols.append(f"pose_{p}_capsule_force_mN")

@@ -33,7 +33,6 @@ import argparse
 import contextlib
 import dataclasses
 import json
-import math
 import pathlib
 import subprocess
 import sys
@@ -73,19 +72,11 @@ from runs.zones import initial_mesh, remesh_run, rudiments_only
 from solvers.contact import ActiveSetError
 from solvers.joint_pose import PoseError, load_pose
 from solvers.linear import KrylovError
+from solvers.warm_start import ContactState, from_arrays, to_arrays
 
 
 class RunError(RuntimeError):
     """The run cannot go on; the message says where and why."""
-
-
-class GrowthIncrementError(RunError):
-    """A sub-step's growth-strain increment is above growth.max_strain_increment;
-    `substeps_needed` would keep it under the bound."""
-
-    def __init__(self, message: str, substeps_needed: int):
-        super().__init__(message)
-        self.substeps_needed = substeps_needed
 
 
 # What stops a run with `error: ...` and exit code 2: each is raised on every rank alike.
@@ -349,10 +340,12 @@ def evaluate_rates(
     frames0: dict,
     density: DensityParameters,
     label: str,
+    warm: dict[str, ContactState],
 ) -> Evaluation:
-    """The growth rates of the mesh's shape now: its poses solved, the density and
-    the law's rates per unit growth time; on the first loaded evaluation of a run
-    whose share is given, the weight that gives it, kept in `state`.
+    """The growth rates of the mesh's shape now: its poses solved, each from its
+    state in `warm` where it has one, the density and the law's rates per unit
+    growth time; on the first loaded evaluation of a run whose share is given, the
+    weight that gives it, kept in `state`.
 
     Raises:
         RunError: on every rank, naming `label`, from a pose that fails.
@@ -368,6 +361,7 @@ def evaluate_rates(
                 config.loading,
                 config.solver,
                 f"{label} pose {name}",
+                warm.get(name),
             )
         except (PoseError, ActiveSetError, KrylovError) as error:
             # Raised on every rank alike (the solvers' tests are on reduced values): the
@@ -407,6 +401,7 @@ def pose_columns(poses: dict, capsule: bool) -> dict:
                 f"pose_{name}_active_set_iterations": p.active_set_iterations,
                 f"pose_{name}_krylov_iterations": p.krylov_iterations,
                 f"pose_{name}_solve_s": p.timings["solve_s"],
+                f"pose_{name}_warm_start": int(p.warm),
             }
         )
         if capsule:
@@ -517,6 +512,12 @@ def run(
     # Rows past the last completed sub-step were written by a run stopped before
     # its state: they are recomputed.
     rows = [r for r in read_metrics(metrics_path) if _done(r, state)]
+    # Each pose starts from the state its last solve ended in, kept with the checkpoint.
+    warm = (
+        from_arrays(checkpoint.load_arrays(out / state["warm_start"]))
+        if state.get("warm_start")
+        else {}
+    )
 
     density = DensityParameters(
         profile=config.growth.density,
@@ -537,12 +538,18 @@ def run(
                 f"{error} (--resume needs the files of the run as it left them)"
             ) from error
         phase = config.phase_of_step(step)
-        where = f"{config.name} step {step}" + (f" sub-step {substep}/{n}" if n > 1 else "")
-        if control.integrator == "heun":
-            where = f"{config.name} step {step} sub-step {substep} (t = {t:.6g} steps)"
+        where = f"{config.name} step {step}"
+        if control.integrator == "heun" or n > 1 or t > step - 1:
+            where += f" sub-step {substep} (t = {t:.6g} steps)"
 
         def evaluate(label: str = where) -> Evaluation:
-            return evaluate_rates(jm, config, phase, state, frames0, density, label)
+            evaluation = evaluate_rates(jm, config, phase, state, frames0, density, label, warm)
+            warm.update(
+                (name, p.contact_state)
+                for name, p in evaluation.poses.items()
+                if p.contact_state is not None
+            )
+            return evaluation
 
         start = evaluate()
         W = start.cd.function_space
@@ -567,25 +574,19 @@ def run(
         growth_started = time.perf_counter()
         evaluations = [start]
         if control.integrator == "fixed":
-            dt = 1.0 / n
-            ends_step = substep == n
-            increment = largest_grown(start.rates.strain.x.array * dt)
-            if increment > config.growth.max_strain_increment:
-                needed = math.ceil(n * increment / config.growth.max_strain_increment)
-                raise GrowthIncrementError(
-                    f"{where}: the largest nodal growth-strain increment is {increment:.3g}, "
-                    f"above growth.max_strain_increment = {config.growth.max_strain_increment}; "
-                    f"growth.substeps = {needed} (now {n}) would keep it under the bound",
-                    needed,
-                )
+            dt = integrator.within_step(
+                t, integrator.bounded(1.0 / n, largest_grown(_strain_rate(start)), control), step
+            )
             try:
                 sub = integrator.fixed(start, _strain_rate, advance, dt)
             except InvertedCells as error:
                 raise RunError(
                     f"{where}: the growth inverted {error.inverted} cells (largest growth-strain "
-                    f"increment {increment:.3g}): raise growth.substeps (now {n})"
+                    f"increment {largest_grown(_strain_rate(start)) * dt:.3g}): lower "
+                    f"growth.max_strain_increment (now {control.max_increment})"
                 ) from error
-            t_end = step - 1 + substep / n
+            ends_step = t + dt >= step - 1e-9
+            t_end = float(step) if ends_step else t + dt
         else:
 
             def predict() -> Evaluation:
@@ -649,6 +650,7 @@ def run(
                 raise RunError(
                     f"{where}: remesh failed (worst mean ratio {worst['quality']:.3g}): {error}"
                 ) from error
+            warm.clear()  # the new mesh's node ids name other nodes
         remesh_s = time.perf_counter() - remesh_started
 
         output_started = time.perf_counter()
@@ -664,6 +666,10 @@ def run(
         )
         mesh_name = _mesh_name("checkpoint", step, substep, ends_step) + ".msh"
         checkpoint.save(jm, out / mesh_name)
+        warm_name = None
+        if warm:
+            warm_name = mesh_name.removesuffix(".msh") + ".warm.npz"
+            checkpoint.save_arrays(out / warm_name, to_arrays(warm), comm)
         row.update(
             min_quality=worst["quality"],
             remeshed=int(remeshed),
@@ -682,6 +688,7 @@ def run(
             f"cannot write {metrics_path}",
         )
         # Written last: a sub-step counts as done only once all of it is on disk.
+        earlier_warm = state.get("warm_start")
         state = dict(
             state,
             completed_steps=step if ends_step else step - 1,
@@ -689,8 +696,12 @@ def run(
             time_steps=t_end,
             next_dt_steps=sub.next_dt_steps,
             mesh=mesh_name,
+            warm_start=warm_name,
         )
         checkpoint.write_state(state_path, state, comm)
+        if comm.rank == 0 and earlier_warm and earlier_warm != warm_name:
+            # Only the last is ever read (a resume starts from the last state).
+            (out / earlier_warm).unlink(missing_ok=True)
         if comm.rank == 0:
             forces = (
                 ", ".join(f"{n_} {p.force_mN:.3f} mN" for n_, p in start.poses.items())

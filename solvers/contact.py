@@ -58,9 +58,10 @@ from petsc4py import PETSc
 
 from models.parallel import owned, owned_tags
 from models.validation import check, choice, flag, is_whole, number, positive, whole
-from solvers import linear, pairing
+from solvers import linear, pairing, warm_start
 from solvers.elasticity import Elasticity, dirichlet, displacement_space, rigid_body_modes
 from solvers.stress import HydrostaticStress
+from solvers.warm_start import ContactState
 
 # Gaps below this fraction of the load's size count as closed in the first active set.
 _TOUCHING = 1e-9
@@ -74,7 +75,11 @@ class ActiveSetError(RuntimeError):
 class ContactParameters:
     penalty_factor: float = 30.0  # eps = penalty_factor * E / h_slave_facet (pairing.pair)
     augmented_lagrangian: bool = True
-    penetration_rtol: float = 2e-3  # allowed penetration / |applied displacement|
+    # Allowed penetration / |applied displacement|. The penalty turns a gap error G into a
+    # pressure error eps G, eps = 30 E / h: at 2e-3 that moved sigma_h at some node of a
+    # joint's pose by 0.7 % (2D) and 2.1 % (3D) of its peak; at 1e-4, by 0.001 %
+    # (benchmarks/contact_tolerances.py, docs/contact-solver.md).
+    penetration_rtol: float = 1e-4
     max_active_set_iterations: int = 30
     # Points at the rim of the contact zone, with pressure ~ 0, may flip state forever; the
     # set counts as settled when the points that change state carry at most this fraction
@@ -95,6 +100,11 @@ class ContactParameters:
     # Where a rank owns cells of two bodies, let GAMG aggregate the operator without the
     # contact coupling (ContactSolver._bodies_share_a_rank says why).
     aggregate_bodies_apart: bool = True
+    # Start a solve from the state a solve of a nearby problem left (solvers/warm_start.py):
+    # the same pose a sub-step earlier. Off by default: it took a 2D hinge pose from 8
+    # active-set passes to 2, but a 3D pose of the static phase, whose contact grows fast,
+    # from 9 to 16 (docs/contact-solver.md). False starts every solve from the rigid guess.
+    warm_start: bool = False
 
     def __post_init__(self):
         positive("penalty_factor", self.penalty_factor)
@@ -108,6 +118,7 @@ class ContactParameters:
         choice("displacement_degree", self.displacement_degree, (1, 2, 3))
         number("initial_overlap_fraction", self.initial_overlap_fraction, 0.0, 1.0)
         flag("aggregate_bodies_apart", self.aggregate_bodies_apart)
+        flag("warm_start", self.warm_start)
 
 
 @dataclass
@@ -131,6 +142,8 @@ class ContactResult:
     pair_areas_mm2: np.ndarray = None  # (pairs,): contact area of each pair
     reactions: dict = field(default_factory=dict)  # {held tag: force of its support}, N
     load_force: np.ndarray = None  # force of the loading on the loaded surface, N
+    state: ContactState = None  # this rank's part of the solve's end, for a warm start
+    warm: bool = False  # whether the solve started from a given state
 
 
 def _add_outer(A, dofs, N, scale, chunk=256):
@@ -242,6 +255,8 @@ class ContactSolver:
         self._prolongators_kept = False
         self.b = self.K.createVecLeft()
         self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)
+        self._dof_keys = warm_start.block_dof_keys(self.V)
+        self._row_keys = np.column_stack([self.pairs.pair, self.pairs.vertex_ids])
         self._loaded_body_dofs = self._dofs_of_body_with(cell_tags, loaded_tag)
         self._idle_rows = self._rows_without_material(cell_tags, materials)
         self.setup_times = {"pairing_s": t1 - t0, "elastic_assembly_s": time.perf_counter() - t1}
@@ -408,7 +423,11 @@ class ContactSolver:
         self.K.zeroRowsColumns(rows, 1.0, x.x.petsc_vec, self.b)
 
     def solve(
-        self, load_displacement_mm: np.ndarray, label: str = "", monitor: Callable | None = None
+        self,
+        load_displacement_mm: np.ndarray,
+        label: str = "",
+        monitor: Callable | None = None,
+        warm: ContactState | None = None,
     ) -> ContactResult:
         """Solve with `load_displacement_mm` (gdim vector) on the loaded surface.
 
@@ -416,18 +435,24 @@ class ContactSolver:
         not settle within `max_active_set_iterations` (ActiveSetError) and when a
         linear solve stops short of its tolerance (linear.KrylovError). `monitor(iteration, krylov
         iterations, points changed, points active, gap error)` is called per iteration.
+        `warm`, the whole state of a solve of a nearby problem on a mesh of the same
+        topology, is where the solve starts (with parameters.warm_start).
         """
         p = self.parameters
         bcs = self._conditions(load_displacement_mm)
         scale = float(np.linalg.norm(load_displacement_mm))
         P = self.pairs
-        self._rigid_guess(load_displacement_mm, p.initial_overlap_fraction)
-        # Surfaces built touching (a capsule about the rudiments, a layer on a block) start in
-        # the set: their gaps are zero to round-off, of either sign, and a body held by such
-        # contacts alone would otherwise float free in the first solve.
-        active = self.gaps() < _TOUCHING * scale
-        multiplier = np.zeros(len(P.penalty))
-        self._rigid_guess(load_displacement_mm, 1.0)
+        warm = warm if p.warm_start else None
+        if warm is None:
+            self._rigid_guess(load_displacement_mm, p.initial_overlap_fraction)
+            # Surfaces built touching (a capsule about the rudiments, a layer on a block) start
+            # in the set: their gaps are zero to round-off, of either sign, and a body held by
+            # such contacts alone would otherwise float free in the first solve.
+            active = self.gaps() < _TOUCHING * scale
+            multiplier = np.zeros(len(P.penalty))
+            self._rigid_guess(load_displacement_mm, 1.0)
+        else:
+            active, multiplier = self._start_from(warm, load_displacement_mm, bcs, scale)
         # The preconditioner of the first solve serves the whole solve: the active-set
         # iterations change the operator only by the penalty of rim facets.
         self._prepare_preconditioner(bcs, active)
@@ -528,6 +553,7 @@ class ContactSolver:
         pressure = np.where(pressed, trial, 0.0)
         result = self._result(pressure, active, W, penetration, iteration, krylov)
         result.active, result.multiplier = active, multiplier
+        result.state, result.warm = self._state(active, multiplier), warm is not None
         result.timings = dict(
             self.setup_times,
             assembly_s=t_assemble,
@@ -536,6 +562,42 @@ class ContactSolver:
             passes=passes,
         )
         return result
+
+    def _start_from(self, warm, load_displacement_mm, bcs, scale):
+        """Set u from a warm state, the loaded surface to this load; (active set,
+        multipliers) from the state's rows, and for rows it lacks as a cold start does
+        (from the gaps of that u, multipliers 0). The displacement is taken only where the
+        state names every block dof of this mesh; otherwise u is the rigid guess."""
+        bs = self.V.dofmap.index_map_bs
+        blocks = (
+            warm_start.match(warm.dof_keys, self._dof_keys)
+            if warm.u is not None and self._dof_keys is not None
+            else np.full(1, -1)
+        )
+        if self.comm.allreduce(bool(np.all(blocks >= 0)), op=MPI.LAND):
+            self.u.x.array.reshape(-1, bs)[:] = warm.u[blocks]
+        else:
+            self._rigid_guess(load_displacement_mm, 1.0)
+        for bc in bcs:
+            bc.set(self.u.x.array)
+        rows = warm_start.match(warm.row_keys, self._row_keys)
+        found, rows = rows >= 0, np.maximum(rows, 0)
+        if not len(warm.multiplier):
+            return self.gaps() < _TOUCHING * scale, np.zeros(len(found))
+        active = np.where(found[:, None], warm.active[rows], self.gaps() < _TOUCHING * scale)
+        return active, np.where(found, warm.multiplier[rows], 0.0)
+
+    def _state(self, active, multiplier) -> ContactState:
+        """This rank's part of the solve's end (its owned block dofs and its rows)."""
+        n, bs = self.V.dofmap.index_map.size_local, self.V.dofmap.index_map_bs
+        kept = self._dof_keys is not None
+        return ContactState(
+            self._dof_keys[:n] if kept else None,
+            self.u.x.array.reshape(-1, bs)[:n].copy() if kept else None,
+            self._row_keys,
+            active.copy(),
+            multiplier.copy(),
+        )
 
     def touch_offset(self, direction: np.ndarray, pairs: tuple[int, ...] | None = None) -> float:
         """How much farther the loaded body must move rigidly along `direction` before
@@ -569,12 +631,13 @@ class ContactSolver:
         indentation_mm: float,
         label: str = "",
         pairs: tuple[int, ...] | None = None,
+        warm: ContactState | None = None,
     ) -> ContactResult:
         """Solve with the loaded end moved `indentation_mm` along `direction` past the
-        first touch of the paired points of `pairs` (touch_offset)."""
+        first touch of the paired points of `pairs` (touch_offset), from `warm` (solve)."""
         d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
         offset = self.touch_offset(d, pairs)
-        result = self.solve((offset + indentation_mm) * d, label=label)
+        result = self.solve((offset + indentation_mm) * d, label=label, warm=warm)
         result.touch_offset_mm = offset
         return result
 

@@ -35,6 +35,7 @@ from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS, SURFACES_OF
 from solvers.contact import ContactParameters, ContactSolver
 from solvers.linear import LinearSolverParameters
 from solvers.loading import bring_into_contact
+from solvers.warm_start import ContactState, gathered
 
 
 class Loading(Protocol):
@@ -74,6 +75,10 @@ class Pose:
     # contact solver's (ContactResult.timings: pairing, assembly, per active-set pass),
     # and solve_s, the whole of load_pose.
     timings: dict = field(default_factory=dict)
+    # The whole state the solve ended in (solvers/warm_start.py), for the pose's next solve;
+    # None without solver.contact.warm_start. `warm`: whether this solve started from one.
+    contact_state: ContactState | None = None
+    warm: bool = False
 
 
 # The pairs of a pose: the rudiments' own first (its touch sets the indentation), then
@@ -159,6 +164,7 @@ def load_pose(
     loading: Loading,
     solver_parameters: PoseSolvers,
     label: str,
+    warm: ContactState | None = None,
 ) -> Pose:
     """Solve the contact problem of one pose; the mesh is left as it was.
 
@@ -169,6 +175,9 @@ def load_pose(
         loading: how far the loaded end is pressed.
         solver_parameters: the contact solver's parameters and its linear solver's.
         label: names the pose in errors.
+        warm: the state the pose's last solve ended in (Pose.contact_state), on a mesh
+            of this topology; None starts from the rigid guess, as does a joint with a
+            capsule.
 
     Returns:
         What the pose gave.
@@ -205,7 +214,11 @@ def load_pose(
             # The capsule touches the rudiments from the start: the indentation is
             # measured from the rudiments' own touch, pair 0.
             result = solver.solve_past_touch(
-                direction, loading.indentation_mm, label=label, pairs=(0,)
+                direction,
+                loading.indentation_mm,
+                label=label,
+                pairs=(0,),
+                warm=warm if capsule is None else None,
             )
             rudiment_pair = solver.pairs.pair == 0
         finally:
@@ -218,6 +231,8 @@ def load_pose(
                 "first touch; the contact zone falls between the contact points: refine the mesh "
                 f"(geometry.mesh, now {joint.mesh.size_mm} mm)"
             )
+        # A capsule is meshed anew in every pose: its nodes' ids name other nodes each time.
+        keeps_state = solver_parameters.contact.warm_start and capsule is None
         sigma_h = result.sigma_h
         if capsule is not None:
             sigma_h = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, ("Lagrange", 1)))
@@ -245,6 +260,8 @@ def load_pose(
                 **result.timings,
                 "solve_s": time.perf_counter() - started,
             },
+            gathered(result.state, mesh.comm) if keeps_state else None,
+            result.warm,
         )
     finally:
         mesh.geometry.x[:] = x0

@@ -117,7 +117,9 @@ class LinearSolverParameters:
     """
 
     method: str = "auto"
-    rtol: float = 1e-9
+    # 1e-7 moves a joint pose's sigma_h by at most 0.004 % of its peak against 1e-11, 1e-6 by
+    # 0.14 % (2D; benchmarks/contact_tolerances.py): 1e-9 bought nothing for its iterations.
+    rtol: float = 1e-7
     max_iterations: int = 2000
     options_prefix: str = "contact_"
     extra_options: dict = field(default_factory=dict)

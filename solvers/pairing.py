@@ -236,6 +236,9 @@ class Pairs:
     dofs: np.ndarray  # (n, m) global scalar dof numbers
     coeffs: np.ndarray  # (n, q, m) entries of the gap operator per point
     pair: np.ndarray  # (n,) which surface pair the facet belongs to (its place in concatenate)
+    # (n, fdim + 1) input ids of the slave facet's vertices, sorted: the facet's name on any
+    # number of ranks and in any mesh of the same topology (a warm start's key).
+    vertex_ids: np.ndarray
 
     def gaps(self, u_at_dofs: np.ndarray) -> np.ndarray:
         """Point gaps (n, q) for the displacement values at `dofs` (n, m)."""
@@ -321,6 +324,7 @@ def pair(
             np.zeros((0, 0), dtype=PETSc.IntType),
             np.zeros((0, n_q, 0)),
             np.zeros(0, np.int64),
+            np.zeros((0, gdim), np.int64),
         )
     xm = np.einsum("pv,pvd->pd", bary, master.vertices[mf])
     normal = np.einsum("pv,pvd->pd", bary, master.vertex_normals()[mf])
@@ -382,6 +386,7 @@ def pair(
         dofs,
         coeffs,
         np.zeros(n_f, np.int64),
+        np.sort(slave.vertex_ids[facet], axis=1),
     )
 
 

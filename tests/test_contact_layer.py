@@ -19,6 +19,7 @@ from models.mesh import from_gmsh, gmsh_session
 from models.parameters import CAPSULE_TISSUE, CARTILAGE
 from models.tags import Body, Surface
 from solvers.contact import ContactSolver
+from solvers.linear import LinearSolverParameters
 
 # The layer's surfaces; models.tags has none for a layer, and the solver takes any tag.
 LAYER_BOTTOM, LAYER_TOP, LAYER_SIDES_X, LAYER_SIDES_Y = 34, 35, 36, 37
@@ -174,9 +175,9 @@ def _layer_strain(result, cells, dim):
     return slope, departure / abs(slope * LAYER_MM)
 
 
-def solve_layer(comm, dim, pairs=PAIRS):
+def solve_layer(comm, dim, pairs=PAIRS, **kwargs):
     mesh, cells, facets = stacked_layer(comm, dim)
-    solver = layer_solver(mesh, cells, facets, pairs=pairs)
+    solver = layer_solver(mesh, cells, facets, pairs=pairs, **kwargs)
     result = solver.solve(INDENTATION_MM * down(dim), label=f"layer {dim}D")
     return mesh, cells, solver, result
 
@@ -229,8 +230,11 @@ def test_three_bodies_in_equilibrium(comm, dim):
     """Each body's supports, loading and contact forces balance: the lower block's clamp
     against the layer's push (pair 0), the layer between both blocks (pairs 0 and 1) and
     its rollers, the upper block's loading against the layer's push on it (pair 1); and
-    the supports' total against the loading."""
-    mesh, cells, solver, result = solve_layer(comm, dim)
+    the supports' total against the loading. The balance holds to the Krylov residual:
+    at the shipped rtol (1e-7) it was 5e-6 of the load, at the 1e-10 asked here 7e-9."""
+    mesh, cells, solver, result = solve_layer(
+        comm, dim, linear_parameters=LinearSolverParameters(rtol=1e-10, options_prefix="balance_")
+    )
     solver.destroy()
     lower, upper = result.pair_forces  # on the layer, from the lower and the upper block
     rollers = sum(

@@ -17,7 +17,7 @@ from models.mesh import gmsh_session
 from models.parameters import CAPSULE_TISSUE, CARTILAGE, Material
 from models.tags import Body, Surface
 from solvers.contact import ContactParameters, ContactSolver
-from solvers.linear import KrylovError
+from solvers.linear import KrylovError, LinearSolverParameters
 from tests.test_contact_layer import box, mesh_bodies, tag_faces
 
 PAD_BOTTOM, PAD_TOP, PAD_INNER = 34, 35, 36
@@ -30,6 +30,9 @@ PAD_PAIRS = [(PAD_BOTTOM, Surface.PROXIMAL_ARTICULAR), (PAD_TOP, SHOULDER)]
 # Tight enough that the multipliers' remaining error (penetration_rtol of the load, in
 # force) lies far below the pads' share of the force at the smallest modulus tried.
 PARAMETERS = ContactParameters(penetration_rtol=1e-7)
+# A gap error that small needs displacements solved below it: the shipped Krylov rtol
+# (1e-7) leaves the gaps 7e-9 mm apart from the 1e-9 mm asked.
+LINEAR = LinearSolverParameters(rtol=1e-11, options_prefix="pads_")
 
 
 def boss_and_pads(comm: MPI.Comm, sizes_mm: tuple = (0.08, 0.05, 0.1)) -> tuple:
@@ -88,7 +91,15 @@ def solve(comm: MPI.Comm, pad_young_mpa: float | None) -> dict:
         materials[Body.CAPSULE] = Material(pad_young_mpa, CAPSULE_TISSUE.nu)
         pairs, fixed = pairs + PAD_PAIRS, fixed + (Surface.CAPSULE_OUTER,)
     solver = ContactSolver(
-        mesh, cells, facets, materials, pairs, fixed, Surface.DISTAL_LOADED, parameters=PARAMETERS
+        mesh,
+        cells,
+        facets,
+        materials,
+        pairs,
+        fixed,
+        Surface.DISTAL_LOADED,
+        parameters=PARAMETERS,
+        linear_parameters=LINEAR,
     )
     result = solver.solve(np.array([0.0, -INDENTATION_MM]), label=f"pads {pad_young_mpa}")
     solver.destroy()
@@ -173,6 +184,7 @@ def test_a_kept_preconditioner_that_fails_is_set_up_again(comm, monkeypatch):
             fixed,
             Surface.DISTAL_LOADED,
             parameters=PARAMETERS,
+            linear_parameters=LINEAR,
         )
         calls, original = [], solver._linear_solve
         prepared, prepare = [], solver._prepare_preconditioner

@@ -284,6 +284,33 @@ def test_adapted_sub_steps_resume_to_the_numbers_of_an_uninterrupted_run(comm, s
     assert sum(float(r["dt_steps"]) for r in substeps) == pytest.approx(2.0, abs=1e-8)
 
 
+def test_warm_poses_resume_from_the_checkpointed_states(comm, shared_tmp_path):
+    """solver.contact.warm_start: each pose starts from the state its last solve ended
+    in, kept beside the checkpoint (the last one alone); a run stopped after a
+    sub-step resumes with its poses warm from the file, to the numbers and meshes of
+    the uninterrupted run, digit for digit, "heun"'s predictor poses included."""
+    config = hinge_configuration(biological_share=0.8, integrator="heun", tolerance=0.01)
+    contact = dataclasses.replace(config.solver.contact, warm_start=True)
+    config = dataclasses.replace(config, solver=dataclasses.replace(config.solver, contact=contact))
+    whole = run(config, shared_tmp_path / "whole", comm=comm)
+    part = shared_tmp_path / "part"
+    run(config, part, stop_after=0.5, comm=comm)
+    state = checkpoint.read_state(part / "state.json")
+    assert state["warm_start"].endswith(".warm.npz") and (part / state["warm_start"]).is_file()
+    assert sorted(p.name for p in (part / "checkpoint").glob("*.warm.npz")) == [
+        pathlib.Path(state["warm_start"]).name
+    ]
+    resumed = run(config, part, resume=True, comm=comm)
+    assert numbers(resumed) == numbers(whole)
+    final = pathlib.Path("checkpoint") / "step-0002.msh"
+    assert (part / final).read_bytes() == (shared_tmp_path / "whole" / final).read_bytes()
+    for pose in HINGE_POSES:
+        # Cold the first time a pose is solved (the start of a sub-step's evaluation, or
+        # the predictor before it), warm ever after.
+        flags = [r[f"pose_{pose}_warm_start"] for r in whole[1:] if r[f"pose_{pose}_warm_start"]]
+        assert set(flags[1:]) == {"1"}, (pose, flags)
+
+
 def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path):
     """A pose whose contact solve finds no contact (here: a search radius too small
     for any contact point to pair, so the 10 um indentation passes unseen) stops the
@@ -408,21 +435,28 @@ def test_resume_inside_a_step_equals_an_uninterrupted_run(comm, shared_tmp_path)
     assert numbers(run(config, out, resume=True, comm=comm)) == numbers(whole)
 
 
-def test_a_too_large_growth_increment_stops_the_run_naming_the_substeps(comm, shared_tmp_path):
-    """The bound below the static step's largest increment: the run stops before it
-    grows, naming the step, the increment and the substeps that would keep it under."""
+def test_a_too_large_growth_increment_shortens_the_substep(comm, shared_tmp_path):
+    """The bound below the static step's largest increment: each sub-step is shortened
+    to the bound from the rates just taken (the first's increment is the bound), the
+    lengths add up to the step, and a sweep reads the finished run back with the most
+    sub-steps a step took."""
     config = _one_static_step("bounded")
     config = dataclasses.replace(
         config, growth=dataclasses.replace(config.growth, max_strain_increment=0.004)
     )
-    with pytest.raises(
-        RunError,
-        match=r"bounded step 1: the largest nodal growth-strain increment is "
-        r"0\.0\d+, above growth\.max_strain_increment = 0\.004; "
-        r"growth\.substeps = [3-9] \(now 1\)",
-    ):
-        run(config, shared_tmp_path / "bounded", comm=comm)
-    assert not (shared_tmp_path / "bounded" / "checkpoint" / "step-0001.msh").exists()
+    folder = shared_tmp_path / "bounded"
+    rows, substeps = batch.run_or_read(config, folder, comm)
+    steps = rows[1:]
+    assert substeps == len(steps) >= 3
+    increments = [float(r["max_strain_increment"]) for r in steps]
+    # The first is cut to the bound; later ones may be cut further, to end on the step
+    # without a sliver (integrator.within_step).
+    assert increments[0] == pytest.approx(0.004, rel=1e-6)
+    assert max(increments) <= 0.004 * (1 + 1e-6)
+    assert sum(float(r["dt_steps"]) for r in steps) == pytest.approx(1.0, abs=1e-8)
+    assert float(steps[-1]["time_steps"]) == 1.0 and int(steps[-1]["step"]) == 1
+    again, same = batch.run_or_read(config, folder, comm)
+    assert same == substeps and again == rows
 
 
 def test_support_band_leaves_out_the_nodes_near_the_ends(comm):
@@ -441,23 +475,6 @@ def test_support_band_leaves_out_the_nodes_near_the_ends(comm):
     assert np.array_equal(stimulated, ~near)
     assert near.any() or comm.size > 1
     assert simulate.stimulated_nodes(jm, W, frames, 0.0) is None
-
-
-def test_a_sweep_raises_the_substeps_the_guard_asks_for(comm, shared_tmp_path):
-    """runs.batch: the run the guard stops is made again with the sub-steps it named
-    (the stopped one kept beside), every increment then within the bound; a second
-    call reads the finished run back with those sub-steps."""
-    config = _one_static_step("guarded")
-    config = dataclasses.replace(
-        config, growth=dataclasses.replace(config.growth, max_strain_increment=0.004)
-    )
-    folder = shared_tmp_path / "guarded"
-    rows, substeps = batch.run_within_guard(config, folder, comm)
-    assert substeps >= 3 and len(rows) == 1 + substeps
-    assert max(float(r["max_strain_increment"]) for r in rows[1:]) <= 0.004
-    assert (shared_tmp_path / "guarded.stopped-substeps1" / "config.toml").is_file()
-    again, same = batch.run_within_guard(config, folder, comm)
-    assert same == substeps and again == rows
 
 
 def test_a_pose_the_grown_shape_cannot_press_is_named(comm):

@@ -11,8 +11,9 @@ increment built from rates, and realigns it (growth/step.py). Two ways:
   at its start (explicit Euler, first order): the paper's own stepping at
   substeps = 1, the project's before adaptive steps. A sub-step whose
   largest increment would exceed max_increment is shortened to meet it
-  (`bounded`), from the rates already taken; the next one tries 1/substeps
-  again, and the last of a step ends on it (`within_step`). A fast phase (the
+  (`bounded`), from the rates already taken, and one whose growth inverts
+  cells is retried at a quarter of its length; the next one tries
+  1/substeps again, and the last of a step ends on it (`within_step`). A fast phase (the
   3D static tip) thus takes more sub-steps than a slow one, and no run is
   redone from its start with a larger count.
 - "heun": the explicit trapezoidal rule, second order, with an embedded
@@ -27,15 +28,16 @@ increment built from rates, and realigns it (growth/step.py). Two ways:
   max_strain_increment by the same retry. The last sub-step of a growth step
   ends on the step, since each step has its own phase and poses.
 
-The functions take the shape's operations as callables, so that the same
-code steps the joint and, in tests, a rate law with a closed-form solution.
+The functions take the shape as any object with the operations of
+`GrowingShape`, so that the same code steps the joint (runs/simulate.py) and,
+in tests, a rate law with a closed-form solution.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Generic, TypeVar
+from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 
@@ -50,11 +52,11 @@ SAFETY, SHRINK, GROW = 0.9, 0.2, 2.0
 
 class RetryShorter(RuntimeError):
     """Raised by a growth (advance) that a shorter sub-step may avoid, such as cells
-    turned inside out: "heun" retries the sub-step at a quarter of its length."""
+    turned inside out: the sub-step is retried at a quarter of its length."""
 
 
 class StepTooShort(RuntimeError):
-    """A "heun" sub-step was cut below `min_dt_steps` without meeting its bounds."""
+    """A sub-step was cut below `min_dt_steps` without meeting its bounds."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,29 @@ class StepControl:
 Evaluation = TypeVar("Evaluation")
 
 
+class GrowingShape(Protocol[Evaluation]):
+    """What the integrators need of a growing shape."""
+
+    def evaluate(self) -> Evaluation:
+        """The rates at the shape now (for a joint: its poses solved)."""
+
+    def rate(self, evaluation: Evaluation) -> np.ndarray:
+        """An evaluation's nodal growth-strain rate [1/step]."""
+
+    def advance(self, increment: np.ndarray) -> None:
+        """Grow by a nodal strain increment; may raise RetryShorter."""
+
+    def keep(self) -> object:
+        """The shape now, to put back."""
+
+    def restore(self, saved: object) -> None:
+        """Put a kept shape back."""
+
+    def largest(self, values: np.ndarray) -> float:
+        """The largest absolute value of a nodal array over the grown nodes (collective:
+        the same on every rank)."""
+
+
 @dataclass
 class Substep(Generic[Evaluation]):
     """An accepted sub-step: its length [steps], the strain increment it grew by,
@@ -103,43 +128,81 @@ class Substep(Generic[Evaluation]):
     next_dt_steps: float
 
 
-def fixed(
-    start: Evaluation, rate: Callable[[Evaluation], np.ndarray], advance: Callable, dt: float
+def substep(
+    shape: GrowingShape[Evaluation],
+    start: Evaluation,
+    t: float,
+    step_end: float,
+    next_dt: float,
+    control: StepControl,
 ) -> Substep[Evaluation]:
-    """One explicit Euler sub-step of length `dt`: grow by dt * the rate at the start.
+    """One accepted sub-step from growth time `t` of the step that ends at `step_end`
+    [steps], by control.integrator: "fixed" tries 1/substeps, "heun" `next_dt` (what
+    the last sub-step chose); both keep within the increment bound and end on the step.
 
     Args:
-        start: the evaluation of the rates at the current shape.
-        rate: its nodal growth-strain rate [1/step].
-        advance: grows the shape by a nodal strain increment.
-        dt: the sub-step's length [steps].
+        shape: the growing shape.
+        start: the evaluation of its rates now.
+        t: the growth time at the start of the sub-step [steps].
+        step_end: the end of its growth step [steps].
+        next_dt: "heun": the length to try [steps].
+        control: the integrator, its tolerance and its bounds.
+
+    Returns:
+        The accepted sub-step; the shape has grown by its increment.
+
+    Raises:
+        StepTooShort: if the bounds cannot be met above control.min_dt_steps.
     """
-    increment = rate(start) * dt
-    advance(increment)
-    return Substep(dt, increment, start, None, None, 0, dt)
+    if control.integrator == "fixed":
+        dt = bounded(1.0 / control.substeps, shape.largest(shape.rate(start)), control)
+        return fixed(shape, start, within_step(t, dt, step_end), control)
+    return heun(shape, start, within_step(t, next_dt, step_end), control)
+
+
+def fixed(
+    shape: GrowingShape[Evaluation], start: Evaluation, dt: float, control: StepControl
+) -> Substep[Evaluation]:
+    """One explicit Euler sub-step of length `dt`: grow by dt * the rate at the start;
+    where the growth asks for a shorter one (RetryShorter), a quarter of it from the
+    same shape, with the same rates.
+
+    Args:
+        shape: the growing shape.
+        start: the evaluation of its rates now.
+        dt: the sub-step's length [steps].
+        control: min_dt_steps, below which the sub-step stops the run.
+
+    Raises:
+        StepTooShort: if the growth still asks for less below control.min_dt_steps.
+    """
+    r0 = shape.rate(start)
+    rejected = 0
+    while True:
+        saved = shape.keep()
+        try:
+            increment = r0 * dt
+            shape.advance(increment)
+        except RetryShorter as error:
+            shape.restore(saved)
+            rejected, dt = rejected + 1, dt / 4
+            if dt < control.min_dt_steps:
+                raise StepTooShort(
+                    f"the sub-step fell to {dt:.3g} steps, below {control.min_dt_steps}, "
+                    f"after {rejected} tries: {error}"
+                ) from error
+            continue
+        return Substep(dt, increment, start, None, None, rejected, dt)
 
 
 def heun(
-    start: Evaluation,
-    evaluate: Callable[[], Evaluation],
-    rate: Callable[[Evaluation], np.ndarray],
-    advance: Callable[[np.ndarray], None],
-    keep: Callable[[], object],
-    restore: Callable[[object], None],
-    largest: Callable[[np.ndarray], float],
-    dt: float,
-    control: StepControl,
+    shape: GrowingShape[Evaluation], start: Evaluation, dt: float, control: StepControl
 ) -> Substep[Evaluation]:
     """One accepted sub-step of the explicit trapezoidal rule (module docstring).
 
     Args:
-        start: the evaluation of the rates at the current shape.
-        evaluate: evaluates the rates at the current shape (the poses solved).
-        rate: an evaluation's nodal growth-strain rate [1/step].
-        advance: grows the shape by a nodal strain increment; may raise RetryShorter.
-        keep, restore: save the shape, and put a saved one back.
-        largest: the largest absolute value of a nodal array over the grown nodes
-            (collective: the same on every rank).
+        shape: the growing shape.
+        start: the evaluation of its rates now (kept through the tries).
         dt: the length to try first [steps], already within the step.
         control: the tolerance and the bounds.
 
@@ -149,8 +212,8 @@ def heun(
     Raises:
         StepTooShort: if the bounds cannot be met above control.min_dt_steps.
     """
-    r0 = rate(start)
-    fastest = largest(r0)
+    r0 = shape.rate(start)
+    fastest = shape.largest(r0)
     rejected = 0
     while True:
         dt = bounded(dt, fastest, control)
@@ -159,30 +222,34 @@ def heun(
                 f"the sub-step fell to {dt:.3g} steps, below {control.min_dt_steps}, without "
                 f"meeting growth.tolerance = {control.tolerance} (after {rejected} tries)"
             )
-        saved = keep()
+        saved = shape.keep()
         try:
-            advance(r0 * dt)
-            predicted = evaluate()
+            shape.advance(r0 * dt)
+            predicted = shape.evaluate()
         except RetryShorter:
-            restore(saved)
+            shape.restore(saved)
             rejected, dt = rejected + 1, dt / 4
             continue
-        restore(saved)
-        r1 = rate(predicted)
-        error = 0.5 * dt * largest(r1 - r0)
+        shape.restore(saved)
+        r1 = shape.rate(predicted)
+        error = 0.5 * dt * shape.largest(r1 - r0)
         increment = 0.5 * dt * (r0 + r1)
-        if error <= control.tolerance and largest(increment) <= control.max_increment:
+        if error <= control.tolerance and shape.largest(increment) <= control.max_increment:
             try:
-                advance(increment)
+                shape.advance(increment)
             except RetryShorter:
-                restore(saved)
+                shape.restore(saved)
                 rejected, dt = rejected + 1, dt / 4
                 continue
             return Substep(
                 dt, increment, start, predicted, error, rejected, dt * _factor(error, control)
             )
         rejected += 1
-        dt *= _factor(error, control)
+        # Within the tolerance, the increment may still pass the bound where the rates
+        # rise over the sub-step (r1 > r0): shorten by what the bound asks, or the retry
+        # would try the same length for ever.
+        grown = shape.largest(increment)
+        dt *= min(_factor(error, control), SAFETY * control.max_increment / max(grown, 1e-300))
 
 
 def _factor(error: float, control: StepControl) -> float:

@@ -56,7 +56,7 @@ from growth.law import (
     growth_rates,
 )
 from growth.realign import approach_distance
-from growth.step import InvertedCells, grow, grown_dofs, largest
+from growth.step import grow, grown_dofs, largest
 from models import Body, MeshError, ParameterError
 from models.layout import load_direction
 from models.parallel import on_rank
@@ -460,6 +460,77 @@ def _start(
     return state
 
 
+class GrowingJoint:
+    """The joint's shape during one sub-step, with the operations that
+    growth/integrator.py steps it by (integrator.GrowingShape): its rates
+    evaluated (the poses solved, each from its state in `warm`, which the solves
+    then update; the first evaluation is the sub-step's start, later ones
+    "heun"'s predictors), its growth by a nodal strain increment (grow, warp,
+    realign), and its nodes kept and put back.
+
+    Args:
+        jm: the joint's mesh, grown in place.
+        config: the run.
+        phase: the growth step's phase.
+        state: the run's state (its weight and the rudiments' rest approach).
+        frames0: the rudiments' initial frames.
+        density: the density law.
+        warm: {pose: the state its last solve ended in}, updated by every evaluation.
+        where: names the sub-step in errors.
+    """
+
+    def __init__(self, jm, config, phase, state, frames0, density, warm, where):
+        self.jm, self.config, self.phase, self.state = jm, config, phase, state
+        self.frames0, self.density, self.warm, self.where = frames0, density, warm, where
+        self.evaluations: list[Evaluation] = []
+        self.quality: float | None = None  # the worst mean ratio after the last growth
+        self._grown = None
+
+    def evaluate(self) -> Evaluation:
+        """The rates of the shape now (evaluate_rates)."""
+        label = f"{self.where} predictor" if self.evaluations else self.where
+        c = self.config
+        e = evaluate_rates(
+            self.jm, c, self.phase, self.state, self.frames0, self.density, label, self.warm
+        )
+        self.warm.update((n, p.contact_state) for n, p in e.poses.items() if p.contact_state)
+        if self._grown is None:
+            self._grown = grown_dofs(e.cd.function_space, self.jm.cell_tags)
+        self.evaluations.append(e)
+        return e
+
+    @staticmethod
+    def rate(evaluation: Evaluation) -> np.ndarray:
+        """The nodal growth-strain rate of an evaluation [1/step]."""
+        return evaluation.rates.strain.x.array
+
+    def advance(self, increment: np.ndarray) -> None:
+        """Grow by a nodal strain increment; may raise RetryShorter (inverted cells)."""
+        strain = dolfinx.fem.Function(self.evaluations[0].cd.function_space)
+        strain.x.array[:] = increment
+        c = self.config
+        try:
+            self.quality = grow(
+                self.jm,
+                strain,
+                c.solver.growth,
+                load_direction(c.joint),
+                self.state["rest_approach_mm"],
+            )
+        except KrylovError as error:
+            raise RunError(f"{self.where}: growth solve: {error}") from error
+
+    def keep(self) -> np.ndarray:
+        return self.jm.mesh.geometry.x.copy()
+
+    def restore(self, x: np.ndarray) -> None:
+        self.jm.mesh.geometry.x[:] = x
+
+    def largest(self, values: np.ndarray) -> float:
+        """The largest |value| over the grown nodes, on every rank."""
+        return largest(values, self._grown, self.jm.mesh.comm)
+
+
 def run(
     config: RunConfig,
     out: pathlib.Path,
@@ -504,7 +575,6 @@ def run(
 
     frames0 = models.layout(config.joint)
     radius0 = config.joint.rudiment.radius_mm
-    rest_direction = load_direction(config.joint)
     n = config.growth.substeps
     cols = columns(config)
     if state is None:
@@ -542,78 +612,19 @@ def run(
         if control.integrator == "heun" or n > 1 or t > step - 1:
             where += f" sub-step {substep} (t = {t:.6g} steps)"
 
-        def evaluate(label: str = where) -> Evaluation:
-            evaluation = evaluate_rates(jm, config, phase, state, frames0, density, label, warm)
-            warm.update(
-                (name, p.contact_state)
-                for name, p in evaluation.poses.items()
-                if p.contact_state is not None
-            )
-            return evaluation
-
-        start = evaluate()
-        W = start.cd.function_space
-        dofs = grown_dofs(W, jm.cell_tags)
-
-        def largest_grown(values: np.ndarray) -> float:
-            return largest(values, dofs, comm)
-
-        worst = {}
-
-        def advance(increment: np.ndarray) -> None:
-            strain = dolfinx.fem.Function(W)
-            strain.x.array[:] = increment
-            try:
-                worst["quality"] = grow(
-                    jm, strain, config.solver.growth, rest_direction, state["rest_approach_mm"]
-                )
-            except KrylovError as error:
-                raise RunError(f"{where}: growth solve: {error}") from error
-
-        start_x = jm.mesh.geometry.x.copy()
+        joint = GrowingJoint(jm, config, phase, state, frames0, density, warm, where)
+        start = joint.evaluate()
+        start_x = joint.keep()
         growth_started = time.perf_counter()
-        evaluations = [start]
-        if control.integrator == "fixed":
-            dt = integrator.within_step(
-                t, integrator.bounded(1.0 / n, largest_grown(_strain_rate(start)), control), step
-            )
-            try:
-                sub = integrator.fixed(start, _strain_rate, advance, dt)
-            except InvertedCells as error:
-                raise RunError(
-                    f"{where}: the growth inverted {error.inverted} cells (largest growth-strain "
-                    f"increment {largest_grown(_strain_rate(start)) * dt:.3g}): lower "
-                    f"growth.max_strain_increment (now {control.max_increment})"
-                ) from error
-            ends_step = t + dt >= step - 1e-9
-            t_end = float(step) if ends_step else t + dt
-        else:
-
-            def predict() -> Evaluation:
-                evaluations.append(evaluate(f"{where} predictor"))
-                return evaluations[-1]
-
-            def restore(x: np.ndarray) -> None:
-                jm.mesh.geometry.x[:] = x
-
-            try:
-                sub = integrator.heun(
-                    start,
-                    predict,
-                    _strain_rate,
-                    advance,
-                    lambda: jm.mesh.geometry.x.copy(),
-                    restore,
-                    largest_grown,
-                    integrator.within_step(t, state.get("next_dt_steps", control.first_dt_steps),
-                                           step),
-                    control,
-                )
-            except integrator.StepTooShort as error:
-                raise RunError(f"{where}: {error}") from error
-            ends_step = t + sub.dt_steps >= step - 1e-9
-            t_end = float(step) if ends_step else t + sub.dt_steps
-        contact_s = sum(e.contact_s for e in evaluations)
+        try:
+            next_dt = state.get("next_dt_steps", control.first_dt_steps)
+            sub = integrator.substep(joint, start, t, step, next_dt, control)
+        except integrator.StepTooShort as error:
+            raise RunError(f"{where}: {error}") from error
+        ends_step = t + sub.dt_steps >= step - 1e-9
+        t_end = float(step) if ends_step else t + sub.dt_steps
+        W, worst = start.cd.function_space, {"quality": joint.quality}
+        contact_s = sum(e.contact_s for e in joint.evaluations)
         growth_s = time.perf_counter() - growth_started - (contact_s - start.contact_s)
 
         row = {
@@ -622,7 +633,7 @@ def run(
             "time_steps": t_end,
             "phase": phase.kind,
             "weight_per_MPa": state.get("weight_per_MPa", config.growth.weight_per_MPa),
-            "max_strain_increment": largest_grown(sub.increment),
+            "max_strain_increment": joint.largest(sub.increment),
             "dt_steps": sub.dt_steps,
             "error_estimate": "" if sub.error is None else sub.error,
             "rejected_substeps": sub.rejected,
@@ -703,28 +714,24 @@ def run(
             # Only the last is ever read (a resume starts from the last state).
             (out / earlier_warm).unlink(missing_ok=True)
         if comm.rank == 0:
-            forces = (
-                ", ".join(f"{n_} {p.force_mN:.3f} mN" for n_, p in start.poses.items())
-                or "no load"
-            )
-            stepping = "" if sub.error is None else (
-                f"dt {sub.dt_steps:.4g} (error {sub.error:.2g}, {sub.rejected} rejected); "
-            )
-            print(
-                f"[{where}] {phase.kind}: {forces}; {stepping}"
-                f"biological share {row['proximal_biological_share']:.3f}/"
-                f"{row['distal_biological_share']:.3f}; "
-                f"curvature {row['proximal_curvature_per_mm']:.3f}/"
-                f"{row['distal_curvature_per_mm']:.3f} 1/mm; "
-                f"{row['wall_s']:.1f} s",
-                flush=True,
-            )
+            print(_progress(where, phase.kind, start.poses, sub, row), flush=True)
     return read_metrics(metrics_path)
 
 
-def _strain_rate(evaluation: Evaluation) -> np.ndarray:
-    """The nodal growth-strain rate of an evaluation [1/step]."""
-    return evaluation.rates.strain.x.array
+def _progress(where: str, kind: str, poses: dict, sub: integrator.Substep, row: dict) -> str:
+    """The line a sub-step prints: where, the forces, the stepping, shares and curvatures."""
+    forces = ", ".join(f"{name} {p.force_mN:.3f} mN" for name, p in poses.items()) or "no load"
+    stepping = "" if sub.error is None else (
+        f"dt {sub.dt_steps:.4g} (error {sub.error:.2g}, {sub.rejected} rejected); "
+    )
+    return (
+        f"[{where}] {kind}: {forces}; {stepping}"
+        f"biological share {row['proximal_biological_share']:.3f}/"
+        f"{row['distal_biological_share']:.3f}; "
+        f"curvature {row['proximal_curvature_per_mm']:.3f}/"
+        f"{row['distal_curvature_per_mm']:.3f} 1/mm; "
+        f"{row['wall_s']:.1f} s"
+    )
 
 
 def with_mesh_level(config: RunConfig, level: str) -> RunConfig:

@@ -100,6 +100,10 @@ class ContactParameters:
     # Where a rank owns cells of two bodies, let GAMG aggregate the operator without the
     # contact coupling (ContactSolver._bodies_share_a_rank says why).
     aggregate_bodies_apart: bool = True
+    # Update the augmented-Lagrangian multipliers from the loose solves too, once the set
+    # has settled, and solve accurately once they meet penetration_rtol (then checked as
+    # every solve is): fewer accurate solves, but multipliers that follow the loose path.
+    loose_multiplier_updates: bool = False
     # Start a solve from the state a solve of a nearby problem left (solvers/warm_start.py):
     # the same pose a sub-step earlier. Off by default: it took a 2D hinge pose from 8
     # active-set passes to 2, but a 3D pose of the static phase, whose contact grows fast,
@@ -118,6 +122,7 @@ class ContactParameters:
         choice("displacement_degree", self.displacement_degree, (1, 2, 3))
         number("initial_overlap_fraction", self.initial_overlap_fraction, 0.0, 1.0)
         flag("aggregate_bodies_apart", self.aggregate_bodies_apart)
+        flag("loose_multiplier_updates", self.loose_multiplier_updates)
         flag("warm_start", self.warm_start)
 
 
@@ -521,13 +526,18 @@ class ContactSolver:
                 if monitor is not None:
                     monitor(iteration, krylov[-1], changed, n_active, penetration)
                 if rtol > tight:
-                    # Loose solves only move the set; the multipliers are updated from accurate
-                    # solves alone, so that they carry none of the loose solves' errors (which
-                    # differ with the preconditioner, and so with the number of ranks).
-                    rtol = tight if set_settled else rtol
-                    active = new_active
-                    continue
-                if settled:
+                    updating = p.loose_multiplier_updates and set_settled and not settled
+                    if not updating:
+                        # Loose solves move the set; by default the multipliers are updated
+                        # from accurate solves alone, so that they carry none of the loose
+                        # solves' errors (which differ with the preconditioner, and so with
+                        # the number of ranks). With loose_multiplier_updates they follow the
+                        # loose solves until the penetration is met, and an accurate solve
+                        # ends the solve, checked as any other.
+                        rtol = tight if set_settled else rtol
+                        active = new_active
+                        continue
+                elif settled:
                     break
                 if p.augmented_lagrangian:
                     multiplier = np.where(

@@ -5,7 +5,15 @@ fixed sub-steps and of Heun's rule, the error control, a rejected sub-step."""
 import numpy as np
 import pytest
 
-from growth.integrator import RetryShorter, StepControl, StepTooShort, fixed, heun, within_step
+from growth.integrator import (
+    RetryShorter,
+    StepControl,
+    StepTooShort,
+    fixed,
+    heun,
+    substep,
+    within_step,
+)
 
 # dx/dt = -k x^2 per node: x(t) = x0 / (1 + k x0 t), a nonlinear law whose rate falls
 # as the "shape" grows, as the inhibition does where compression spreads.
@@ -20,14 +28,15 @@ def exact(t):
 class Shape:
     """A nodal state x with the integrator's operations; counts the evaluations."""
 
-    def __init__(self, fail_first_advances=0):
+    def __init__(self, fail_first_advances=0, sign=-1.0):
         self.x = X0.copy()
         self.evaluations = 0
         self.fail = fail_first_advances
+        self.sign = sign
 
     def evaluate(self):
         self.evaluations += 1
-        return -K * self.x**2
+        return self.sign * K * self.x**2
 
     def advance(self, increment):
         if self.fail > 0:
@@ -41,13 +50,17 @@ class Shape:
     def restore(self, saved):
         self.x = saved.copy()
 
+    @staticmethod
+    def rate(evaluation):
+        return evaluation
+
+    @staticmethod
+    def largest(values):
+        return largest(values)
+
 
 def largest(a):
     return float(np.abs(a).max())
-
-
-def identity(e):
-    return e
 
 
 def integrate(method, n, control=StepControl(tolerance=1e9, max_increment=1e9)):
@@ -56,10 +69,9 @@ def integrate(method, n, control=StepControl(tolerance=1e9, max_increment=1e9)):
     for _ in range(n):
         start = shape.evaluate()
         if method == "fixed":
-            fixed(start, identity, shape.advance, 1 / n)
+            fixed(shape, start, 1 / n, control)
         else:
-            heun(start, shape.evaluate, identity, shape.advance, shape.keep, shape.restore,
-                 largest, 1 / n, control)
+            heun(shape, start, 1 / n, control)
     return largest(shape.x - exact(1.0))
 
 
@@ -77,8 +89,7 @@ def adaptive(tolerance, first_dt=0.25):
     start = shape.evaluate()
     while t < 1.0:
         dt = within_step(t, dt, 1.0)
-        step = heun(start, shape.evaluate, identity, shape.advance, shape.keep, shape.restore,
-                    largest, dt, control)
+        step = heun(shape, start, dt, control)
         t, dt = t + step.dt_steps, step.next_dt_steps
         substeps.append(step)
         start = shape.evaluate()
@@ -102,8 +113,7 @@ def test_a_sub_step_above_its_tolerance_is_retried_shorter_from_the_same_shape()
     control = StepControl(integrator="heun", tolerance=1e-4, max_increment=1.0)
     shape = Shape()
     start = shape.evaluate()
-    step = heun(start, shape.evaluate, identity, shape.advance, shape.keep, shape.restore,
-                largest, 0.5, control)
+    step = heun(shape, start, 0.5, control)
     assert step.rejected >= 1 and step.dt_steps < 0.5 and step.error <= 1e-4
     # One evaluation at the start, one predictor per try: the start's rates are kept.
     assert shape.evaluations == 1 + step.rejected + 1
@@ -111,31 +121,63 @@ def test_a_sub_step_above_its_tolerance_is_retried_shorter_from_the_same_shape()
     assert shape.x == pytest.approx(X0 + step.increment, abs=0)
 
 
-def test_a_growth_that_asks_for_a_shorter_step_gets_a_quarter_of_it():
-    control = StepControl(integrator="heun", tolerance=1.0, max_increment=1.0)
+@pytest.mark.parametrize("method", ["fixed", "heun"])
+def test_a_growth_that_asks_for_a_shorter_step_gets_a_quarter_of_it(method):
+    """Cells turned inside out, say: the sub-step is retried from the same shape."""
+    control = StepControl(integrator=method, tolerance=1.0, max_increment=1.0)
     shape = Shape(fail_first_advances=1)
     start = shape.evaluate()
-    step = heun(start, shape.evaluate, identity, shape.advance, shape.keep, shape.restore,
-                largest, 0.2, control)
+    if method == "fixed":
+        step = fixed(shape, start, 0.2, control)
+    else:
+        step = heun(shape, start, 0.2, control)
     assert step.rejected == 1 and step.dt_steps == pytest.approx(0.05)
+    assert shape.x == pytest.approx(X0 + step.increment, abs=0)
+
+
+def test_a_growth_that_always_asks_for_less_stops_naming_why():
+    control = StepControl(min_dt_steps=1e-3)
+    shape = Shape(fail_first_advances=100)
+    with pytest.raises(StepTooShort, match="below 0.001, after 4 tries: as if cells"):
+        fixed(shape, shape.evaluate(), 0.25, control)
+
+
+def test_fixed_sub_steps_take_their_count_within_the_bound():
+    """substep(): "fixed" tries 1/substeps and shortens a sub-step to the increment
+    bound, from the rates taken; the fastest rate of the law at the start is -4."""
+    shape = Shape()
+    loose = StepControl(substeps=4, max_increment=1.0)
+    assert substep(shape, shape.evaluate(), 0.0, 1.0, 0.5, loose).dt_steps == 0.25
+    shape = Shape()
+    tight = StepControl(substeps=4, max_increment=0.1)
+    step = substep(shape, shape.evaluate(), 0.0, 1.0, 0.5, tight)
+    assert step.dt_steps == pytest.approx(0.1 / 4) and largest(step.increment) == pytest.approx(0.1)
 
 
 def test_the_increment_bound_shortens_the_sub_step():
     control = StepControl(integrator="heun", tolerance=1.0, max_increment=0.01)
     shape = Shape()
     start = shape.evaluate()
-    step = heun(start, shape.evaluate, identity, shape.advance, shape.keep, shape.restore,
-                largest, 0.5, control)
+    step = heun(shape, start, 0.5, control)
     assert largest(step.increment) <= 0.01
     assert step.dt_steps == pytest.approx(0.01 / 4.0, rel=0.2)  # the fastest rate is -4
+
+
+def test_an_increment_past_the_bound_at_the_predictor_shortens_the_try():
+    """A law whose rate rises over the sub-step (dx/dt = +k x^2): within the tolerance,
+    the trapezoidal increment passes the bound that the start's rates kept; the try is
+    shortened by what the bound asks (it once retried the same length for ever)."""
+    control = StepControl(integrator="heun", tolerance=1.0, max_increment=0.05)
+    shape = Shape(sign=+1.0)
+    step = heun(shape, shape.evaluate(), 0.5, control)
+    assert step.rejected >= 1 and largest(step.increment) <= 0.05
 
 
 def test_a_tolerance_below_reach_stops_naming_it():
     control = StepControl(integrator="heun", tolerance=1e-14, min_dt_steps=1e-3)
     shape = Shape()
     with pytest.raises(StepTooShort, match="below 0.001"):
-        heun(shape.evaluate(), shape.evaluate, identity, shape.advance, shape.keep,
-             shape.restore, largest, 0.5, control)
+        heun(shape, shape.evaluate(), 0.5, control)
 
 
 def test_sub_steps_end_on_the_step():

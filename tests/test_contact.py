@@ -237,6 +237,45 @@ def test_loose_first_iterations_reach_the_accurate_state(comm):
     assert sum(loose_its) < sum(its)
 
 
+def test_loose_multiplier_updates_end_at_the_accurate_state(comm):
+    """loose_multiplier_updates: the multipliers follow the loose solves once the set has
+    settled, and one accurate solve ends; that state meets the same penetration bound,
+    so force and peak stress agree with the default path to it, in fewer accurate
+    solves (the passes at the tight tolerance)."""
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(
+        comm, dim=2, h_contact_mm=0.01, zone_mm=0.1
+    )
+    solver = _solver(mesh, cells, facets)
+    tight = solver.ksp.getTolerances()[0]
+    states = []
+    for loose in (False, True):
+        solver.parameters = ContactParameters(loose_multiplier_updates=loose)
+        passes = []
+        def rtol_of_the_pass(*_):
+            passes.append(solver.ksp.getTolerances()[0])
+
+        result = solver.solve(INDENTATION_MM * _down(2), monitor=rtol_of_the_pass)
+        states.append(
+            (
+                result.contact_force[-1],
+                max(abs(v) for v in extremes(result.sigma_h)),
+                result.max_penetration_mm,
+                sum(1 for rtol in passes if rtol == tight),
+            )
+        )
+    solver.destroy()
+    (force, peak, _, accurate), (loose_force, loose_peak, loose_gap, loose_accurate) = states
+    print(
+        f"\naccurate solves: {accurate} by default, {loose_accurate} with loose updates; "
+        f"force {loose_force / force - 1:.1e}, peak {loose_peak / peak - 1:.1e}"
+    )
+    tolerance = ContactParameters().penetration_rtol
+    assert loose_gap <= tolerance * INDENTATION_MM
+    assert loose_force == pytest.approx(force, rel=tolerance)
+    assert loose_peak == pytest.approx(peak, rel=10 * tolerance)
+    assert loose_accurate < accurate
+
+
 def _coarse_basis_across_bodies(solver, cells):
     """How many columns of GAMG's finest prolongator have support in both bodies."""
     pc = solver.ksp.getPC()

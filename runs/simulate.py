@@ -623,7 +623,7 @@ def run(
             raise RunError(f"{where}: {error}") from error
         ends_step = t + sub.dt_steps >= step - 1e-9
         t_end = float(step) if ends_step else t + sub.dt_steps
-        W, worst = start.cd.function_space, {"quality": joint.quality}
+        W, quality = start.cd.function_space, joint.quality
         contact_s = sum(e.contact_s for e in joint.evaluations)
         growth_s = time.perf_counter() - growth_started - (contact_s - start.contact_s)
 
@@ -653,13 +653,13 @@ def run(
         output_s = time.perf_counter() - output_started
 
         remesh_started = time.perf_counter()
-        remeshed = worst["quality"] < config.solver.quality.remesh_below
+        remeshed = quality < config.solver.quality.remesh_below
         if remeshed:
             try:
                 jm = remesh_run(jm, config)
             except MeshError as error:  # raised on every rank (Gmsh's failure, told to all)
                 raise RunError(
-                    f"{where}: remesh failed (worst mean ratio {worst['quality']:.3g}): {error}"
+                    f"{where}: remesh failed (worst mean ratio {quality:.3g}): {error}"
                 ) from error
             warm.clear()  # the new mesh's node ids name other nodes
         remesh_s = time.perf_counter() - remesh_started
@@ -682,7 +682,7 @@ def run(
             warm_name = mesh_name.removesuffix(".msh") + ".warm.npz"
             checkpoint.save_arrays(out / warm_name, to_arrays(warm), comm)
         row.update(
-            min_quality=worst["quality"],
+            min_quality=quality,
             remeshed=int(remeshed),
             contact_s=contact_s,
             growth_s=growth_s,

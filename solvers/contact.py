@@ -260,7 +260,8 @@ class ContactSolver:
         self._prolongators_kept = False
         self.b = self.K.createVecLeft()
         self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)
-        self._dof_keys = warm_start.block_dof_keys(self.V)
+        # Only a warm start needs the keys (a few array passes over the cells per pose).
+        self._dof_keys = warm_start.block_dof_keys(self.V) if parameters.warm_start else None
         self._row_keys = np.column_stack([self.pairs.pair, self.pairs.vertex_ids])
         self._loaded_body_dofs = self._dofs_of_body_with(cell_tags, loaded_tag)
         self._idle_rows = self._rows_without_material(cell_tags, materials)

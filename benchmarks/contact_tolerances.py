@@ -13,8 +13,9 @@ the largest nodal difference over the rudiments, as a fraction of the
 reference's peak compression. Issue 24 asks that none of the tolerances be
 looser than what moves sigma_h near the contact by 0.1 %.
 
-With --warm, every solve but the reference starts from the state a solve of
-the same pose on that mesh (a sub-step earlier) ended in, as a run's poses do
+With --warm, every solve but the reference is given the state a solve of the
+same pose on that mesh (a sub-step earlier) ended in, and the variants that set
+contact.warm_start = true start from it, as a run's poses do
 (solvers/warm_start.py), so that the passes a warm start saves are measured on
 the same problem.
 
@@ -112,7 +113,8 @@ def main() -> None:
 
     warm = None
     if args.warm is not None:
-        warm = solve(mesh(args.warm), {})[0].contact_state
+        # With warm_start on, so that the solver names its dofs and the state carries u.
+        warm = solve(mesh(args.warm), {"contact.warm_start": True})[0].contact_state
     jm = mesh(args.mesh)
     reference, _ = solve(jm, REFERENCE)
     n_owned = jm.mesh.topology.index_map(0).size_local
@@ -120,10 +122,10 @@ def main() -> None:
     rows = []
     for changes in args.variants:
         p, seconds = solve(jm, changes, warm)
-        difference = comm.allreduce(
-            float(np.max(np.abs(p.sigma_h - reference.sigma_h)[:n_owned], initial=0.0)),
-            op=MPI.MAX,
-        )
+        apart = np.abs(p.sigma_h - reference.sigma_h)[:n_owned]
+        difference = comm.allreduce(float(np.max(apart, initial=0.0)), op=MPI.MAX)
+        # One rim node or a patch: how many nodes lie more than 1 % of the peak apart.
+        over_1pct = comm.allreduce(int(np.count_nonzero(apart > 0.01 * peak)), op=MPI.SUM)
         rows.append(
             {
                 "changed": changes or "shipped",
@@ -133,6 +135,7 @@ def main() -> None:
                 "krylov_iterations": p.krylov_iterations,
                 "solve_s": seconds,
                 "sigma_h_difference_of_peak": difference / peak,
+                "nodes_over_1pct_of_peak": over_1pct,
                 "peak_compression_difference": p.peak_compression_MPa / peak - 1,
                 "force_difference": p.force_mN / reference.force_mN - 1,
             }
@@ -161,16 +164,18 @@ def main() -> None:
         + f". Reference: {REFERENCE}, peak compression {peak:.6g} MPa.",
         "",
         "| changed from shipped | passes | Krylov per pass | s | max sigma_h difference "
-        "(of peak) | peak | force |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "(of peak) | nodes > 1 % of peak | peak | force |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         changed = r["changed"] if isinstance(r["changed"], str) else ", ".join(
-            f"{k} = {v:g}" for k, v in r["changed"].items()
+            f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+            for k, v in r["changed"].items()
         )
         lines.append(
             f"| {changed} | {r['active_set_iterations']} | {r['krylov_per_pass']} | "
             f"{r['solve_s']:.1f} | {100 * r['sigma_h_difference_of_peak']:.3f} % | "
+            f"{r['nodes_over_1pct_of_peak']} | "
             f"{100 * r['peak_compression_difference']:+.3f} % | "
             f"{100 * r['force_difference']:+.4f} % |"
         )

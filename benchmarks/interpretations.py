@@ -111,7 +111,7 @@ def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
             _, substeps = run_or_read(config, target, comm)
             if comm.rank == 0:
                 (target / "signature.json").write_text(signature(config))
-            if substeps != config.growth.substeps:
+            if config.growth.integrator == "fixed" and substeps != config.growth.substeps:
                 notes[name] = (
                     f"took up to {substeps} sub-steps a step (growth.substeps = "
                     f"{config.growth.substeps}, shortened to growth.max_strain_increment)"

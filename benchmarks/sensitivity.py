@@ -158,8 +158,10 @@ def markdown(results: list[dict]) -> str:
             lines.append(f"| {k} | " + " | ".join(cells) + " |")
         cells = [", ".join(str(s) for s in p["substeps"].values()) for p in r["per_value"]]
         lines.append(
-            f"| most sub-steps a step of {', '.join(r['per_value'][0]['substeps'])} (shortened "
-            "to growth.max_strain_increment past the shipped count) | " + " | ".join(cells) + " |"
+            f"| most sub-steps a step of {', '.join(r['per_value'][0]['substeps'])} (as the "
+            "integrator chose them, within growth.max_strain_increment) | "
+            + " | ".join(cells)
+            + " |"
         )
         lines.append("")
         if r.get("every_number"):

@@ -164,11 +164,11 @@ class Growth:
     biological_share: instead of w, the biological share of growth the run
     should have (the paper keeps it at 0.75-0.85): w is then set once, on the
     first loaded step, so that both rudiments together have this share.
-    substeps: each of the paper's growth steps is split into this many
+    substeps: "fixed": each of the paper's growth steps is split into this many
     sub-steps of growth time 1/substeps; each re-solves its poses, recomputes
-    the rates, grows, warps and realigns (1: the paper's steps as they are).
-    The default, 4, is where the 2D paper runs' midline depths and verdicts
-    stop moving with the sub-step (docs/convergence.md).
+    the rates, grows, warps and realigns (1, with integrator "fixed": the
+    paper's steps as they are). "heun": the first sub-step's length is
+    1/substeps.
     max_strain_increment: the largest nodal growth-strain increment |eps_g| of
     a sub-step; one that would exceed it is made shorter, from the same shape
     (growth/integrator.py): the growth is applied as a small-strain
@@ -186,10 +186,13 @@ class Growth:
     k_per_step: the scale k of the density, the biological rate [1/step]; the
     paper's "k = 11 x 10^3" has no unit and its expansion coefficient is not
     given, so the growth per step is a choice.
-    integrator: how a step is cut into sub-steps (growth/integrator.py): "fixed",
-    `substeps` equal explicit sub-steps (1: the paper's "the growth was
-    applied ... for each step" as it is), or "heun", second-order sub-steps
-    whose length follows an error estimate.
+    integrator: how a step is cut into sub-steps (growth/integrator.py): "heun"
+    (the default), second-order sub-steps whose length follows an error
+    estimate, or "fixed", `substeps` equal explicit sub-steps (1: the paper's
+    "the growth was applied ... for each step" as it is). At the default
+    tolerance the 2D hinge's outcomes move within their bounds when the
+    tolerance is quartered and when the mesh is refined; the fixed sub-steps
+    need 32 a step for that (docs/convergence.md).
     tolerance: "heun": the largest local error of a sub-step, in growth strain
     at the worst node."""
 
@@ -202,7 +205,7 @@ class Growth:
     stimulus: str = "signed"
     support_band_mm: float = 0.0
     k_per_step: float = DensityParameters.k_per_step
-    integrator: str = "fixed"
+    integrator: str = "heun"
     tolerance: float = 0.01
 
     def __post_init__(self):

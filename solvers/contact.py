@@ -105,9 +105,12 @@ class ContactParameters:
     # every solve is): fewer accurate solves, but multipliers that follow the loose path.
     loose_multiplier_updates: bool = False
     # Start a solve from the state a solve of a nearby problem left (solvers/warm_start.py):
-    # the same pose a sub-step earlier. Off by default: it took a 2D hinge pose from 8
-    # active-set passes to 2, but a 3D pose of the static phase, whose contact grows fast,
-    # from 9 to 16 (docs/contact-solver.md). False starts every solve from the rigid guess.
+    # the same pose a sub-step earlier. It took a 2D hinge pose from 8 active-set passes to
+    # 2, a 3D hinge pose at 90 degrees from 11 to 6 (0.57 of the time), one of the 3D static
+    # phase, whose contact grows fast, from 19 to 17. Off by default: the set a warm solve
+    # settles on carries the last one's, and over a run that moved the 2D hinge's outcomes
+    # (its distal curvature change by 23 % from growth.tolerance 0.01 to 0.0025, against
+    # 3 % cold; docs/contact-solver.md). False starts every solve from the rigid guess.
     warm_start: bool = False
 
     def __post_init__(self):

@@ -37,7 +37,12 @@ def configuration(capsule=True, dim=2, steps=(1, 1), **capsule_keys):
                 {"kind": "static", "steps": steps[0], "poses": ["45"]},
                 {"kind": "dynamic", "steps": steps[1], "poses": ["45", "90"]},
             ],
-            "growth": {"biological_share": 0.8, "substeps": 1, "max_strain_increment": 0.25},
+            "growth": {
+                "biological_share": 0.8,
+                "integrator": "fixed",
+                "substeps": 1,
+                "max_strain_increment": 0.25,
+            },
         }
     )
 

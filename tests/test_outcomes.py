@@ -38,10 +38,7 @@ def outcomes(tmp_path_factory):
     folder = str(tmp_path_factory.mktemp("paper-2d")) if comm.rank == 0 else None
     folder = pathlib.Path(comm.bcast(folder, root=0))
     rows = {name: run(run_config.load(name), folder / name, comm=comm) for name in RUNS}
-    steps = {
-        name: run_config.load(name).steps * run_config.load(name).growth.substeps for name in RUNS
-    }
-    assert all(len(r) == steps[name] + 1 for name, r in rows.items())
+    assert all(int(r[-1]["step"]) == run_config.load(name).steps for name, r in rows.items())
     return {(o.run, o.statement): o for o in assess(rows, dim=2, suffix="-share80")}
 
 

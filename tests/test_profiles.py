@@ -253,7 +253,12 @@ def test_grown_mesh_from_a_run(comm, shared_tmp_path):
                 {"kind": "static", "steps": 1, "poses": ["45"]},
                 {"kind": "dynamic", "steps": 1, "poses": ["45", "90"]},
             ],
-            "growth": {"biological_share": 0.8, "substeps": 1, "max_strain_increment": 0.25},
+            "growth": {
+                "biological_share": 0.8,
+                "integrator": "fixed",
+                "substeps": 1,
+                "max_strain_increment": 0.25,
+            },
         }
     )
     rows = run(config, shared_tmp_path / "grown", comm=comm)

@@ -32,6 +32,7 @@ dim = 2
 capsule = false
 mesh = "coarse"
 [growth]
+integrator = "fixed"
 substeps = 1
 max_strain_increment = 0.25
 """

@@ -22,7 +22,9 @@ from solvers.joint_pose import PoseError, into_pose
 # The tests' runs take the paper's whole steps (one sub-step each) on a coarse
 # mesh, whose increments (0.14 at a share of 0.8) the shipped bound would refuse:
 # they test the pipeline, docs/convergence.md what the step and mesh do.
-ONE_SUBSTEP = {"substeps": 1, "max_strain_increment": 0.25}
+# One explicit sub-step a step, one set of pose solves: the tests of everything but the
+# adaptive steps take the cheapest stepping.
+ONE_SUBSTEP = {"integrator": "fixed", "substeps": 1, "max_strain_increment": 0.25}
 
 
 def configuration(kind="hinge", phases=None, poses=None, **geometry):
@@ -222,7 +224,8 @@ def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):
         'name = "killed"\n[geometry]\nkind = "hinge"\ndim = 2\ncapsule = false\nmesh = "coarse"\n'
         "[poses]\n45 = { sagittal_deg = 45.0 }\n"
         '[[phases]]\nkind = "static"\nsteps = 4\nposes = ["45"]\n'
-        "[growth]\nbiological_share = 0.8\nsubsteps = 1\nmax_strain_increment = 0.25\n"
+        '[growth]\nbiological_share = 0.8\nintegrator = "fixed"\nsubsteps = 1\n'
+        "max_strain_increment = 0.25\n"
     )
     config = run_config.load(toml)
     whole = run(config, tmp_path / "whole" / "killed", comm=comm)

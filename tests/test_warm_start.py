@@ -94,7 +94,7 @@ def test_a_warm_solve_ends_where_a_cold_one_does(comm):
     cold = _solve(comm, INDENTATION_MM)
     warm = _solve(comm, INDENTATION_MM, warm=nearby["state"])
     ignored = _solve(
-        comm, INDENTATION_MM, warm=nearby["state"], parameters=ContactParameters()
+        comm, INDENTATION_MM, warm=nearby["state"], parameters=ContactParameters(warm_start=False)
     )
     peak = _peak(comm, cold["sigma_h"])
     difference = _largest(comm, warm["sigma_h"] - cold["sigma_h"]) / peak

@@ -65,6 +65,8 @@ def benchmark(
         "code": code_version(),
         "ranks": comm.size,
         "mesh": str(config.joint.mesh),
+        "integrator": config.growth.integrator,
+        "tolerance": config.growth.tolerance,
         "substeps": config.growth.substeps,
         "substeps_run": len(per_step),  # shortened to the increment bound where it asked
         "steps_run": per_step[-1]["step"] if per_step else 0,

@@ -75,8 +75,15 @@ def simulations(results: pathlib.Path = RESULTS) -> str:
         def part(key):
             return f"{t[key]:.1f} s ({100 * share[key]:.0f} %)"
 
+        # Files before the adaptive steps have no integrator: theirs were fixed.
+        stepping = (
+            f"heun {r['tolerance']:g}: {r['substeps_run']} run"
+            if r.get("integrator") == "heun"
+            else str(r.get("substeps", 1))
+        )
+
         lines.append(
-            f"| {r['config']} | {r['ranks']} | {mesh} | {r.get('substeps', 1)} "
+            f"| {r['config']} | {r['ranks']} | {mesh} | {stepping} "
             f"| {steps_run} of {r['steps']} | {r['total_s']:.1f} s | {part('contact_s')} "
             f"| {part('growth_s')} | {part('remesh_s')} | {part('output_s')} "
             f"| {per_pose} | {r.get('code', 'not recorded')} |"

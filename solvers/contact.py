@@ -263,8 +263,7 @@ class ContactSolver:
         self._prolongators_kept = False
         self.b = self.K.createVecLeft()
         self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)
-        # Only a warm start needs the keys (a few array passes over the cells per pose).
-        self._dof_keys = warm_start.block_dof_keys(self.V) if parameters.warm_start else None
+        self._dof_keys, self._dofs_named = None, False  # named by solve() for a warm start
         self._row_keys = np.column_stack([self.pairs.pair, self.pairs.vertex_ids])
         self._loaded_body_dofs = self._dofs_of_body_with(cell_tags, loaded_tag)
         self._idle_rows = self._rows_without_material(cell_tags, materials)
@@ -448,6 +447,10 @@ class ContactSolver:
         topology, is where the solve starts (with parameters.warm_start).
         """
         p = self.parameters
+        if p.warm_start and not self._dofs_named:
+            # Named on the first solve that may start warm, not at construction: the
+            # parameters may be set after it (a few array passes over the cells).
+            self._dof_keys, self._dofs_named = warm_start.block_dof_keys(self.V), True
         bcs = self._conditions(load_displacement_mm)
         scale = float(np.linalg.norm(load_displacement_mm))
         P = self.pairs

@@ -129,6 +129,35 @@ class ContactParameters:
         flag("warm_start", self.warm_start)
 
 
+def multiplier_errors(
+    G: np.ndarray, pressed: np.ndarray, flips: np.ndarray, multiplier: np.ndarray
+) -> tuple[float, np.ndarray]:
+    """How far this rank's augmented-Lagrangian multipliers are from converged.
+
+    The multipliers have converged where every facet that holds one meets the
+    penetration bound; a facet may also be held open, so both signs of its gap count.
+    Facets whose points change state now, and facets that joined since the last
+    update (no multiplier yet), carry the penalty's pressure alone: their error is the
+    set's, and their whole load is weighed against active_set_tolerance with that of
+    the points that change state. Without that, a rim facet that joins or sheds a point at each
+    update (a 3D hinge pose: 0.01-0.07 % of the load) held the penetration above the
+    bound for ever (docs/contact-solver.md).
+
+    Args:
+        G: each facet's mean gap over its points in contact [mm].
+        pressed: the facets with points in contact.
+        flips: (facets, points) the points whose state changes now.
+        multiplier: each facet's multiplier [MPa].
+
+    Returns:
+        The largest |G| over the pressed facets that hold a multiplier and keep their
+        points (0 if none), and the mask of the other pressed facets.
+    """
+    unsettled = pressed & (flips.any(axis=1) | (multiplier == 0.0))
+    held = pressed & ~unsettled
+    return float(np.max(np.abs(G[held]), initial=0.0)), unsettled
+
+
 @dataclass
 class ContactResult:
     u: fem.Function
@@ -136,6 +165,7 @@ class ContactResult:
     contact_force: np.ndarray  # force on the slave bodies from the masters, summed over pairs, N
     reaction: np.ndarray  # force of the supports on all held surfaces (fixed and rollers), N
     contact_area_mm2: float  # of all pairs
+    # |mean gap| of the facets that hold a multiplier (multiplier_errors; -gap without them)
     max_penetration_mm: float
     peak_pressure_mpa: float
     pressure_mpa: np.ndarray  # per facet row here (solver.pairs), < 0 on a leaving rim facet
@@ -522,14 +552,28 @@ class ContactSolver:
                         P.weights * np.maximum(point_pressure, 0.0) * active,
                     )
                 )
-                # With multipliers a facet may also be held open; both errors count.
-                gap_error = np.abs(G[pressed]) if p.augmented_lagrangian else -G[pressed]
-                penetration = self.comm.allreduce(float(np.max(gap_error, initial=0.0)), op=MPI.MAX)
                 unsettled = np.flatnonzero(changed_load > p.active_set_tolerance * load)
                 set_settled = len(unsettled) == 0
-                settled = set_settled and (
-                    not p.augmented_lagrangian or penetration <= p.penetration_rtol * scale
-                )
+                if p.augmented_lagrangian:
+                    gap_error, unsettled_facets = multiplier_errors(G, pressed, flips, multiplier)
+                    penetration = self.comm.allreduce(gap_error, op=MPI.MAX)
+                    unsettled_load = self._per_pair(
+                        np.sum(
+                            P.weights * np.maximum(point_pressure, 0.0) * active
+                            * unsettled_facets[:, None],
+                            axis=1,
+                        )
+                    )
+                    settled = (
+                        set_settled
+                        and penetration <= p.penetration_rtol * scale
+                        and np.all(changed_load + unsettled_load <= p.active_set_tolerance * load)
+                    )
+                else:
+                    penetration = self.comm.allreduce(
+                        float(np.max(-G[pressed], initial=0.0)), op=MPI.MAX
+                    )
+                    settled = set_settled
                 if monitor is not None:
                     monitor(iteration, krylov[-1], changed, n_active, penetration)
                 if rtol > tight:

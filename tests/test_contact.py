@@ -6,7 +6,7 @@ from mpi4py import MPI
 
 from models.tags import Body, Surface
 from solvers import loading, poses
-from solvers.contact import ActiveSetError, ContactParameters, ContactSolver
+from solvers.contact import ActiveSetError, ContactParameters, ContactSolver, multiplier_errors
 from solvers.elasticity import CARTILAGE
 from solvers.linear import KrylovError, LinearSolverParameters
 from solvers.output import write_xdmf
@@ -332,6 +332,52 @@ def test_gamg_keeps_the_bodies_apart_in_its_coarse_space(comm):
     if comm.size == 1:
         assert coupled_across > 0
     assert force == pytest.approx(coupled_force, rel=ContactParameters().penetration_rtol)
+
+
+def test_multipliers_converge_on_the_facets_that_hold_one():
+    """The penetration bound is checked on the facets that hold a multiplier and keep
+    their points; a rim facet that joined since the last update, or trades a point now,
+    carries the penalty's pressure alone and is left to the set's load test. The case
+    is the stall of a 3D hinge pose: the facet of the largest gap joined with no
+    multiplier (then, a pass later, traded one of its points)."""
+    G = np.array([-2e-7, -7e-6, 1e-6, -5e-6, 3e-3])
+    pressed = np.array([True, True, True, True, False])
+    multiplier = np.array([0.05, 0.0, 0.02, 0.03, 0.0])
+    flips = np.zeros((5, 3), dtype=bool)
+    gap, unsettled = multiplier_errors(G, pressed, flips, multiplier)
+    assert gap == pytest.approx(5e-6)  # the held facets 0, 2 and 3, both signs
+    assert unsettled.tolist() == [False, True, False, False, False]
+    flips[3, 1] = True  # facet 3 trades a point: out of the check, into the load test
+    gap, unsettled = multiplier_errors(G, pressed, flips, multiplier)
+    assert gap == pytest.approx(1e-6)
+    assert unsettled.tolist() == [False, True, False, True, False]
+    # Before the first update no facet holds a multiplier: all wait for the load test,
+    # which they fail together (their load is all the load).
+    gap, unsettled = multiplier_errors(G, pressed, np.zeros_like(flips), np.zeros(5))
+    assert gap == 0.0 and unsettled.tolist() == pressed.tolist()
+
+
+def test_settled_state_meets_the_bound_where_multipliers_are_held(comm):
+    """At the end of a 3D solve, the facets that hold a multiplier meet the penetration
+    bound, and the pressed facets without one carry at most active_set_tolerance of
+    the load."""
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(
+        comm, dim=3, h_contact_mm=0.02, zone_mm=0.1
+    )
+    parameters = ContactParameters(penetration_rtol=1e-6)
+    solver = _solver(mesh, cells, facets, parameters=parameters)
+    result = solver.solve(INDENTATION_MM * _down(3))
+    pressed = result.active.any(axis=1)
+    held = pressed & (result.multiplier > 0)
+    gaps = solver.pairs.mean(result.active, solver.gaps())[1]
+    worst = comm.allreduce(float(np.max(np.abs(gaps[held]), initial=0.0)), op=MPI.MAX)
+    weights = solver.pairs.weights * result.active
+    load = np.sum(weights * np.maximum(result.pressure_mpa, 0.0)[:, None], axis=1)
+    free, total = (comm.allreduce(float(np.sum(x)), op=MPI.SUM) for x in (load[~held], load))
+    solver.destroy()
+    print(f"\nlargest |gap| held {worst:.2e} mm, load without a multiplier {free / total:.2e}")
+    assert worst <= parameters.penetration_rtol * INDENTATION_MM
+    assert free <= parameters.active_set_tolerance * total
 
 
 def test_active_set_cap_names_case_and_iteration(comm):

@@ -531,6 +531,37 @@ class GrowingJoint:
         return largest(values, self._grown, self.jm.mesh.comm)
 
 
+@dataclass
+class _Run:
+    """What every sub-step of a run reads: the run, its folder, its metrics columns,
+    the rudiments' initial frames, the density law and the time stepping."""
+
+    config: RunConfig
+    out: pathlib.Path
+    cols: list[str]
+    frames0: dict
+    density: DensityParameters
+    control: integrator.StepControl
+    comm: MPI.Comm
+
+
+@dataclass
+class _Grown:
+    """One sub-step grown: the mesh, the integrator's sub-step, the rates at its
+    start and the shape they were taken on, where it ends, and what it took."""
+
+    jm: models.JointMesh
+    sub: integrator.Substep
+    start: Evaluation
+    start_x: np.ndarray
+    quality: float
+    t_end: float
+    ends_step: bool
+    where: str
+    contact_s: float
+    growth_s: float
+
+
 def run(
     config: RunConfig,
     out: pathlib.Path,
@@ -556,8 +587,44 @@ def run(
         One of NAMED_ERRORS, the same on every rank.
     """
     out = pathlib.Path(out)
-    state_path, metrics_path = out / "state.json", out / "metrics.csv"
-    state = checkpoint.read_state(state_path)
+    the_run = _Run(
+        config,
+        out,
+        columns(config),
+        models.layout(config.joint),
+        DensityParameters(
+            profile=config.growth.density,
+            xi_one_at=config.growth.xi_one_at,
+            k_per_step=config.growth.k_per_step,
+        ),
+        config.growth.control(),
+        comm,
+    )
+    state = _open(the_run, resume)
+    # Rows past the last completed sub-step were written by a run stopped before
+    # its state: they are recomputed.
+    rows = [r for r in read_metrics(out / "metrics.csv") if _done(r, state)]
+    # Each pose starts from the state its last solve ended in, kept with the checkpoint.
+    warm = (
+        from_arrays(checkpoint.load_arrays(out / state["warm_start"]))
+        if state.get("warm_start")
+        else {}
+    )
+    last = config.steps if stop_after is None else min(config.steps, stop_after)
+    while state.get("time_steps", state["completed_steps"]) < last - 1e-9:
+        started = time.perf_counter()
+        grown = _grow_substep(the_run, state, warm)
+        row = _substep_row(the_run, state, grown)
+        jm, row["remesh_s"] = _remesh_if_worn(the_run, grown, warm)
+        state = _save_substep(the_run, state, jm, grown, row, rows, warm, started)
+    return read_metrics(out / "metrics.csv")
+
+
+def _open(the_run: _Run, resume: bool) -> dict:
+    """The state of the run in the folder, started there if there is none: a run
+    found is refused without `resume`, and resumed only with its own configuration."""
+    config, out, comm = the_run.config, the_run.out, the_run.comm
+    state = checkpoint.read_state(out / "state.json")
     if state is not None and not resume:
         raise RunError(
             f"{out} holds a run ({state['completed_steps']} steps done): pass --resume to go on "
@@ -569,160 +636,187 @@ def run(
         raise RunError(
             f"{recorded} differs from {config.source}: a resumed run must use its own configuration"
         )
-
     folders = f"cannot create the run's folders in {out}"
     on_rank(comm, 0, lambda: _make_folders(out), RunError, folders)
-
-    frames0 = models.layout(config.joint)
-    radius0 = config.joint.rudiment.radius_mm
-    n = config.growth.substeps
-    cols = columns(config)
     if state is None:
-        state = _start(config, out, text, cols, comm)
-    # Rows past the last completed sub-step were written by a run stopped before
-    # its state: they are recomputed.
-    rows = [r for r in read_metrics(metrics_path) if _done(r, state)]
-    # Each pose starts from the state its last solve ended in, kept with the checkpoint.
-    warm = (
-        from_arrays(checkpoint.load_arrays(out / state["warm_start"]))
-        if state.get("warm_start")
-        else {}
+        state = _start(config, out, text, the_run.cols, comm)
+    return state
+
+
+def _grow_substep(the_run: _Run, state: dict, warm: dict) -> _Grown:
+    """The next sub-step from the last completed one on disk: its mesh read back, its
+    rates evaluated and the integrator's sub-step grown."""
+    config, control, comm = the_run.config, the_run.control, the_run.comm
+    n = config.growth.substeps
+    step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
+    t = state.get("time_steps", step - 1 + (substep - 1) / n)
+    try:
+        jm = checkpoint.load(rudiments_only(config.joint), the_run.out / state["mesh"], comm)
+    except checkpoint.CheckpointError as error:
+        raise RunError(
+            f"{config.name} step {step}: cannot start from the last completed step: "
+            f"{error} (--resume needs the files of the run as it left them)"
+        ) from error
+    phase = config.phase_of_step(step)
+    where = f"{config.name} step {step}"
+    if control.integrator == "heun" or n > 1 or t > step - 1:
+        where += f" sub-step {substep} (t = {t:.6g} steps)"
+
+    joint = GrowingJoint(jm, config, phase, state, the_run.frames0, the_run.density, warm, where)
+    start = joint.evaluate()
+    start_x = joint.keep()
+    growth_started = time.perf_counter()
+    try:
+        next_dt = state.get("next_dt_steps", control.first_dt_steps)
+        sub = integrator.substep(joint, start, t, step, next_dt, control)
+    except integrator.StepTooShort as error:
+        raise RunError(f"{where}: {error}") from error
+    ends_step = t + sub.dt_steps >= step - 1e-9
+    contact_s = sum(e.contact_s for e in joint.evaluations)
+    return _Grown(
+        jm,
+        sub,
+        start,
+        start_x,
+        joint.quality,
+        float(step) if ends_step else t + sub.dt_steps,
+        ends_step,
+        where,
+        contact_s,
+        time.perf_counter() - growth_started - (contact_s - start.contact_s),
     )
 
-    density = DensityParameters(
-        profile=config.growth.density,
-        xi_one_at=config.growth.xi_one_at,
-        k_per_step=config.growth.k_per_step,
-    )
-    control = config.growth.control()
-    last = config.steps if stop_after is None else min(config.steps, stop_after)
-    while state.get("time_steps", state["completed_steps"]) < last - 1e-9:
-        step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
-        t = state.get("time_steps", step - 1 + (substep - 1) / n)
-        started = time.perf_counter()
-        try:
-            jm = checkpoint.load(rudiments_only(config.joint), out / state["mesh"], comm)
-        except checkpoint.CheckpointError as error:
-            raise RunError(
-                f"{config.name} step {step}: cannot start from the last completed step: "
-                f"{error} (--resume needs the files of the run as it left them)"
-            ) from error
-        phase = config.phase_of_step(step)
-        where = f"{config.name} step {step}"
-        if control.integrator == "heun" or n > 1 or t > step - 1:
-            where += f" sub-step {substep} (t = {t:.6g} steps)"
 
-        joint = GrowingJoint(jm, config, phase, state, frames0, density, warm, where)
-        start = joint.evaluate()
-        start_x = joint.keep()
-        growth_started = time.perf_counter()
-        try:
-            next_dt = state.get("next_dt_steps", control.first_dt_steps)
-            sub = integrator.substep(joint, start, t, step, next_dt, control)
-        except integrator.StepTooShort as error:
-            raise RunError(f"{where}: {error}") from error
-        ends_step = t + sub.dt_steps >= step - 1e-9
-        t_end = float(step) if ends_step else t + sub.dt_steps
-        W, quality = start.cd.function_space, joint.quality
-        contact_s = sum(e.contact_s for e in joint.evaluations)
-        growth_s = time.perf_counter() - growth_started - (contact_s - start.contact_s)
-
-        row = {
-            "step": step,
-            "substep": substep,
-            "time_steps": t_end,
-            "phase": phase.kind,
-            "weight_per_MPa": state.get("weight_per_MPa", config.growth.weight_per_MPa),
-            "max_strain_increment": joint.largest(sub.increment),
-            "dt_steps": sub.dt_steps,
-            "error_estimate": "" if sub.error is None else sub.error,
-            "rejected_substeps": sub.rejected,
-        }
-        row.update(pose_columns(start.poses, config.joint.capsule is not None))
-        # The rates at the sub-step's start, and the strain it grew by, on its start shape.
-        output_started = time.perf_counter()
-        with at_geometry(jm.mesh, start_x):
-            for body in RUDIMENTS:
-                row[f"{body.name.lower()}_biological_share"] = biological_share(
-                    start.rates, jm.cell_tags, int(body)
-                )
-            fields = substep_fields(start, sub.increment)
-            write_fields(
-                out / _mesh_name("fields", step, substep, ends_step), jm.mesh, fields, W, t_end
+def _substep_row(the_run: _Run, state: dict, grown: _Grown) -> dict:
+    """The metrics row of a grown sub-step, so far: its time stepping, its poses and
+    the rudiments' biological shares; its fields written on the shape its rates were
+    taken on."""
+    config, jm, sub, start = the_run.config, grown.jm, grown.sub, grown.start
+    step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
+    row = {
+        "step": step,
+        "substep": substep,
+        "time_steps": grown.t_end,
+        "phase": config.phase_of_step(step).kind,
+        "weight_per_MPa": state.get("weight_per_MPa", config.growth.weight_per_MPa),
+        "max_strain_increment": largest(
+            sub.increment, grown_dofs(start.cd.function_space, jm.cell_tags), jm.mesh.comm
+        ),
+        "dt_steps": sub.dt_steps,
+        "error_estimate": "" if sub.error is None else sub.error,
+        "rejected_substeps": sub.rejected,
+    }
+    row.update(pose_columns(start.poses, config.joint.capsule is not None))
+    output_started = time.perf_counter()
+    with at_geometry(jm.mesh, grown.start_x):
+        for body in RUDIMENTS:
+            row[f"{body.name.lower()}_biological_share"] = biological_share(
+                start.rates, jm.cell_tags, int(body)
             )
-        output_s = time.perf_counter() - output_started
+        write_fields(
+            the_run.out / _mesh_name("fields", step, substep, grown.ends_step),
+            jm.mesh,
+            substep_fields(start, sub.increment),
+            start.cd.function_space,
+            grown.t_end,
+        )
+    row["output_s"] = time.perf_counter() - output_started
+    return row
 
-        remesh_started = time.perf_counter()
-        remeshed = quality < config.solver.quality.remesh_below
-        if remeshed:
-            try:
-                jm = remesh_run(jm, config)
-            except MeshError as error:  # raised on every rank (Gmsh's failure, told to all)
-                raise RunError(
-                    f"{where}: remesh failed (worst mean ratio {quality:.3g}): {error}"
-                ) from error
-            warm.clear()  # the new mesh's node ids name other nodes
-        remesh_s = time.perf_counter() - remesh_started
 
-        output_started = time.perf_counter()
-        shape, profiles = shape_columns(jm, frames0, radius0)
-        row.update(shape)
-        profiles_path = out / (_mesh_name("profiles", step, substep, ends_step) + ".csv")
-        on_rank(
-            comm,
-            0,
-            lambda: write_profiles(profiles_path, profiles),
-            WriteError,
-            f"cannot write {profiles_path}",
-        )
-        mesh_name = _mesh_name("checkpoint", step, substep, ends_step) + ".msh"
-        checkpoint.save(jm, out / mesh_name)
-        warm_name = None
-        if warm:
-            warm_name = mesh_name.removesuffix(".msh") + ".warm.npz"
-            checkpoint.save_arrays(out / warm_name, to_arrays(warm), comm)
-        row.update(
-            min_quality=quality,
-            remeshed=int(remeshed),
-            contact_s=contact_s,
-            growth_s=growth_s,
-            remesh_s=remesh_s,
-            output_s=output_s + time.perf_counter() - output_started,
-            wall_s=time.perf_counter() - started,
-        )
-        rows.append(row)
-        on_rank(
-            comm,
-            0,
-            lambda: write_metrics(metrics_path, cols, rows),
-            WriteError,
-            f"cannot write {metrics_path}",
-        )
-        # Written last: a sub-step counts as done only once all of it is on disk.
-        earlier_warm = state.get("warm_start")
-        state = dict(
-            state,
-            completed_steps=step if ends_step else step - 1,
-            completed_substeps=0 if ends_step else substep,
-            time_steps=t_end,
-            next_dt_steps=sub.next_dt_steps,
-            mesh=mesh_name,
-            warm_start=warm_name,
-        )
-        checkpoint.write_state(state_path, state, comm)
-        if comm.rank == 0 and earlier_warm and earlier_warm != warm_name:
-            # Only the last is ever read (a resume starts from the last state).
-            (out / earlier_warm).unlink(missing_ok=True)
-        if comm.rank == 0:
-            print(_progress(where, phase.kind, start.poses, sub, row), flush=True)
-    return read_metrics(metrics_path)
+def _remesh_if_worn(the_run: _Run, grown: _Grown, warm: dict) -> tuple[models.JointMesh, float]:
+    """The grown mesh, remeshed where its worst cell's quality fell below the bound
+    (the poses' warm states then cleared: the new mesh's node ids name other nodes),
+    and the seconds that took."""
+    started = time.perf_counter()
+    jm = grown.jm
+    if grown.quality < the_run.config.solver.quality.remesh_below:
+        try:
+            jm = remesh_run(jm, the_run.config)
+        except MeshError as error:  # raised on every rank (Gmsh's failure, told to all)
+            raise RunError(
+                f"{grown.where}: remesh failed (worst mean ratio {grown.quality:.3g}): {error}"
+            ) from error
+        warm.clear()
+    return jm, time.perf_counter() - started
+
+
+def _save_substep(
+    the_run: _Run,
+    state: dict,
+    jm: models.JointMesh,
+    grown: _Grown,
+    row: dict,
+    rows: list[dict],
+    warm: dict,
+    started: float,
+) -> dict:
+    """Measure the grown shape, write its profiles, checkpoint and warm states, the
+    metrics with its row, and last the state that counts the sub-step done (a
+    sub-step counts only once all of it is on disk); the new state."""
+    config, out, comm = the_run.config, the_run.out, the_run.comm
+    step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
+    ends_step = grown.ends_step
+    output_started = time.perf_counter()
+    shape, profiles = shape_columns(jm, the_run.frames0, config.joint.rudiment.radius_mm)
+    row.update(shape)
+    profiles_path = out / (_mesh_name("profiles", step, substep, ends_step) + ".csv")
+    on_rank(
+        comm,
+        0,
+        lambda: write_profiles(profiles_path, profiles),
+        WriteError,
+        f"cannot write {profiles_path}",
+    )
+    mesh_name = _mesh_name("checkpoint", step, substep, ends_step) + ".msh"
+    checkpoint.save(jm, out / mesh_name)
+    warm_name = None
+    if warm:
+        warm_name = mesh_name.removesuffix(".msh") + ".warm.npz"
+        checkpoint.save_arrays(out / warm_name, to_arrays(warm), comm)
+    row.update(
+        min_quality=grown.quality,
+        remeshed=int(jm is not grown.jm),
+        contact_s=grown.contact_s,
+        growth_s=grown.growth_s,
+        output_s=row["output_s"] + time.perf_counter() - output_started,
+        wall_s=time.perf_counter() - started,
+    )
+    rows.append(row)
+    on_rank(
+        comm,
+        0,
+        lambda: write_metrics(out / "metrics.csv", the_run.cols, rows),
+        WriteError,
+        f"cannot write {out / 'metrics.csv'}",
+    )
+    earlier_warm = state.get("warm_start")
+    state = dict(
+        state,
+        completed_steps=step if ends_step else step - 1,
+        completed_substeps=0 if ends_step else substep,
+        time_steps=grown.t_end,
+        next_dt_steps=grown.sub.next_dt_steps,
+        mesh=mesh_name,
+        warm_start=warm_name,
+    )
+    checkpoint.write_state(out / "state.json", state, comm)
+    if comm.rank == 0 and earlier_warm and earlier_warm != warm_name:
+        # Only the last is ever read (a resume starts from the last state).
+        (out / earlier_warm).unlink(missing_ok=True)
+    if comm.rank == 0:
+        phase = config.phase_of_step(step)
+        print(_progress(grown.where, phase.kind, grown.start.poses, grown.sub, row), flush=True)
+    return state
 
 
 def _progress(where: str, kind: str, poses: dict, sub: integrator.Substep, row: dict) -> str:
     """The line a sub-step prints: where, the forces, the stepping, shares and curvatures."""
     forces = ", ".join(f"{name} {p.force_mN:.3f} mN" for name, p in poses.items()) or "no load"
-    stepping = "" if sub.error is None else (
-        f"dt {sub.dt_steps:.4g} (error {sub.error:.2g}, {sub.rejected} rejected); "
+    stepping = (
+        ""
+        if sub.error is None
+        else (f"dt {sub.dt_steps:.4g} (error {sub.error:.2g}, {sub.rejected} rejected); ")
     )
     return (
         f"[{where}] {kind}: {forces}; {stepping}"

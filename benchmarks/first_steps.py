@@ -11,7 +11,7 @@ KEY=VALUE ...` overrides keys of the run's [growth] table and runs the first
 done. The first variant is the reference. benchmarks/results/first-steps-<run>-
 <steps>.json and .md get, per variant, its sub-steps, its time, the seconds in
 contact solves, and the shape at the end: the rudiments' articular curvature
-and depth, the distal posterior/anterior volume ratio and the contact force of
+and depth, the proximal posterior/anterior growth ratio and the contact force of
 the last sub-step's poses, with the change from the reference. Run it alone on
 the machine, one variant after another.
 """
@@ -27,7 +27,6 @@ from mpi4py import MPI
 
 from runs.config import load
 from runs.measures.outcomes import growth_ratio
-from runs.metrics import read_metrics
 from runs.simulate import code_version, run
 
 MEASURES = (
@@ -74,17 +73,9 @@ def study(name: str, variants: list[tuple[str, dict]], steps: int, out: pathlib.
     for label, values in variants:
         config = dataclasses.replace(base, growth=dataclasses.replace(base.growth, **values))
         folder = out / label / name
-        done = (folder / "state.json").is_file() and _steps_done(folder) >= steps
-        rows = (
-            read_metrics(folder / "metrics.csv")
-            if done
-            else run(
-                config,
-                folder,
-                resume=(folder / "state.json").is_file(),
-                stop_after=steps,
-                comm=comm,
-            )
+        # A finished variant is read back: run() resumes it and has nothing left to do.
+        rows = run(
+            config, folder, resume=(folder / "state.json").is_file(), stop_after=steps, comm=comm
         )
         rows = [r for r in rows if int(r["step"]) <= steps]
         sub = rows[1:]
@@ -110,10 +101,6 @@ def study(name: str, variants: list[tuple[str, dict]], steps: int, out: pathlib.
         "code": code_version(),
         "variants": results,
     }
-
-
-def _steps_done(folder: pathlib.Path) -> int:
-    return int(json.loads((folder / "state.json").read_text())["completed_steps"])
 
 
 def table(result: dict) -> str:

@@ -550,6 +550,8 @@ class _Grown:
     """One sub-step grown: the mesh, the integrator's sub-step, the rates at its
     start and the shape they were taken on, where it ends, and what it took."""
 
+    step: int
+    substep: int
     jm: models.JointMesh
     sub: integrator.Substep
     start: Evaluation
@@ -674,6 +676,8 @@ def _grow_substep(the_run: _Run, state: dict, warm: dict) -> _Grown:
     ends_step = t + sub.dt_steps >= step - 1e-9
     contact_s = sum(e.contact_s for e in joint.evaluations)
     return _Grown(
+        step,
+        substep,
         jm,
         sub,
         start,
@@ -692,7 +696,7 @@ def _substep_row(the_run: _Run, state: dict, grown: _Grown) -> dict:
     the rudiments' biological shares; its fields written on the shape its rates were
     taken on."""
     config, jm, sub, start = the_run.config, grown.jm, grown.sub, grown.start
-    step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
+    step, substep = grown.step, grown.substep
     row = {
         "step": step,
         "substep": substep,
@@ -755,8 +759,7 @@ def _save_substep(
     metrics with its row, and last the state that counts the sub-step done (a
     sub-step counts only once all of it is on disk); the new state."""
     config, out, comm = the_run.config, the_run.out, the_run.comm
-    step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
-    ends_step = grown.ends_step
+    step, substep, ends_step = grown.step, grown.substep, grown.ends_step
     output_started = time.perf_counter()
     shape, profiles = shape_columns(jm, the_run.frames0, config.joint.rudiment.radius_mm)
     row.update(shape)

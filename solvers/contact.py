@@ -139,9 +139,9 @@ def multiplier_errors(
     Facets whose points change state now, and facets that joined since the last
     update (no multiplier yet), carry the penalty's pressure alone: their error is the
     set's, and their whole load is weighed against active_set_tolerance with that of
-    the points that change state. Without that, a rim facet that joins or sheds a point at each
-    update (a 3D hinge pose: 0.01-0.07 % of the load) held the penetration above the
-    bound for ever (docs/contact-solver.md).
+    the points that change state. Without that, a rim facet that joins or sheds a
+    point at each update (a 3D hinge pose: 0.04-0.09 % of the load) held the
+    penetration above the bound for ever (docs/contact-solver.md).
 
     Args:
         G: each facet's mean gap over its points in contact [mm].
@@ -545,25 +545,17 @@ class ContactSolver:
                     for x in (flips, new_active)
                 )
                 # Per pair: a soft body's pressures would not count beside the rudiments'.
+                pressing = P.weights * np.maximum(point_pressure, 0.0) * active
                 changed_load, load = (
                     self._per_pair(np.sum(x, axis=1))
-                    for x in (
-                        P.weights * np.abs(point_pressure) * flips,
-                        P.weights * np.maximum(point_pressure, 0.0) * active,
-                    )
+                    for x in (P.weights * np.abs(point_pressure) * flips, pressing)
                 )
                 unsettled = np.flatnonzero(changed_load > p.active_set_tolerance * load)
                 set_settled = len(unsettled) == 0
                 if p.augmented_lagrangian:
                     gap_error, unsettled_facets = multiplier_errors(G, pressed, flips, multiplier)
                     penetration = self.comm.allreduce(gap_error, op=MPI.MAX)
-                    unsettled_load = self._per_pair(
-                        np.sum(
-                            P.weights * np.maximum(point_pressure, 0.0) * active
-                            * unsettled_facets[:, None],
-                            axis=1,
-                        )
-                    )
+                    unsettled_load = self._per_pair(np.sum(pressing, axis=1) * unsettled_facets)
                     settled = (
                         set_settled
                         and penetration <= p.penetration_rtol * scale

@@ -13,7 +13,9 @@ done. The first variant is the reference. benchmarks/results/first-steps-<run>-
 contact solves, and the shape at the end: the rudiments' articular curvature
 and depth, the proximal posterior/anterior growth ratio and the contact force of
 the last sub-step's poses, with the change from the reference. Run it alone on
-the machine, one variant after another.
+the machine, one variant after another. A KEY holds in every step (a phase's
+own value of it is dropped); KIND.KEY (say static.max_strain_increment) sets it
+for the phases of that kind only.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import pathlib
 
 from mpi4py import MPI
 
-from runs.config import load
+from runs.config import RunConfig, load
 from runs.measures.outcomes import growth_ratio
 from runs.simulate import code_version, run
 
@@ -67,11 +69,28 @@ def end_of(rows: list[dict]) -> dict:
     return out
 
 
+def varied(config: RunConfig, values: dict) -> RunConfig:
+    """The run with a variant's values: KEY in [growth] and in every phase, KIND.KEY in
+    the phases of that kind."""
+    everywhere = {k: v for k, v in values.items() if "." not in k}
+    phases = []
+    for phase in config.phases:
+        own = {k: v for k, v in phase.growth if k not in everywhere}
+        own.update(
+            {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(f"{phase.kind}.")}
+        )
+        phases.append(dataclasses.replace(phase, growth=tuple(sorted(own.items()))))
+    growth = dataclasses.replace(config.growth, **everywhere)
+    for phase in phases:
+        growth.control(phase)  # a bad value stops here, before any mesh
+    return dataclasses.replace(config, growth=growth, phases=tuple(phases))
+
+
 def study(name: str, variants: list[tuple[str, dict]], steps: int, out: pathlib.Path, comm) -> dict:
     base = load(name)
     results = []
     for label, values in variants:
-        config = dataclasses.replace(base, growth=dataclasses.replace(base.growth, **values))
+        config = varied(base, values)
         folder = out / label / name
         # A finished variant is read back: run() resumes it and has nothing left to do.
         rows = run(

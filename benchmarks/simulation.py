@@ -9,7 +9,8 @@ and realignment), remesh and output, with their totals, their shares of the
 run, and the mean time of one pose's contact solve. `--steps N` stops after N
 of the paper's steps (a part of a long 3D run; the JSON says how many ran).
 `--keep FOLDER` runs into FOLDER/<name> instead and keeps it, resuming a run
-stopped there (a 3D run longer than a session): the times are then the sum of
+stopped there (within a session: the project's machine starts each session
+afresh, without out/ or the cache): the times are then the sum of
 its sub-steps' own wall times, whichever process ran them, and the JSON says
 how many processes that took.
 """

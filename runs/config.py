@@ -139,11 +139,15 @@ PHASE_KINDS = ("static", "dynamic", "biological")
 @dataclass(frozen=True)
 class Phase:
     """`steps` growth steps; static: one pose held (compression inhibits growth);
-    dynamic: the mean over `poses` (compression promotes it); biological: no load."""
+    dynamic: the mean over `poses` (compression promotes it); biological: no load.
+    growth: the phase's own time stepping, (key, value) pairs of [growth]'s STEPPING
+    keys that replace the run's in this phase's steps (the phases grow at rates of
+    another kind: docs/convergence.md)."""
 
     kind: str
     steps: int
     poses: tuple[str, ...] = ()
+    growth: tuple[tuple[str, object], ...] = ()
 
     def __post_init__(self):
         choice("phase.kind", self.kind, PHASE_KINDS)
@@ -222,8 +226,11 @@ class Growth:
         choice("growth.integrator", self.integrator, INTEGRATORS)
         number("growth.tolerance", self.tolerance, 0.0, 1.0, low_open=True)
 
-    def control(self) -> StepControl:
-        """The time stepping these values ask for."""
+    def control(self, phase: Phase | None = None) -> StepControl:
+        """The time stepping these values ask for, with a phase's own stepping keys
+        in its steps."""
+        if phase is not None and phase.growth:
+            return dataclasses.replace(self, **dict(phase.growth)).control()
         return StepControl(
             integrator=self.integrator,
             substeps=self.substeps,
@@ -234,6 +241,8 @@ class Growth:
 
 
 MAX_SUBSTEPS = 64
+# The keys of [growth] that a phase may set for its own steps: how they are cut.
+STEPPING = ("integrator", "substeps", "tolerance", "max_strain_increment")
 
 
 @dataclass(frozen=True)
@@ -301,6 +310,11 @@ class RunConfig:
                 return phase
             step -= phase.steps
         raise IndexError(f"step beyond the {self.steps} steps of {self.name}")
+
+    def control_of_step(self, step: int) -> StepControl:
+        """The time stepping of growth step `step` (1-based): [growth]'s, with its
+        phase's own keys."""
+        return self.growth.control(self.phase_of_step(step))
 
     def joint_at(self, pose: str) -> models.Joint:
         p = self.poses[pose]
@@ -389,7 +403,7 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
     phases = []
     for i, ph in enumerate(phases_list):
         key = f"phases[{i}]"
-        _only(key, ph, {"kind", "steps", "poses"})
+        _only(key, ph, {"kind", "steps", "poses", "growth"})
         kind = _choice(f"{key}.kind", ph.get("kind"), PHASE_KINDS)
         steps = _whole(f"{key}.steps", ph.get("steps"), 1, 1000)
         names = ph.get("poses", [])
@@ -400,7 +414,8 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         needed = {"static": (1, 1), "dynamic": (1, 100), "biological": (0, 0)}[kind]
         if not needed[0] <= len(names) <= needed[1]:
             _fail(f"{key}.poses", names, f"{needed[0]} to {needed[1]} poses for a {kind} phase")
-        phases.append(Phase(kind, steps, tuple(names)))
+        stepping = _only(f"{key}.growth", ph.get("growth", {}), set(STEPPING))
+        phases.append(Phase(kind, steps, tuple(names), tuple(sorted(stepping.items()))))
 
     geometry = data.get("geometry")
     _only(
@@ -444,6 +459,9 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         )
     with _rekeyed(""):
         growth = Growth(**growth_table)
+    for i, phase in enumerate(phases):
+        with _rekeyed(f"phases[{i}]."):
+            growth.control(phase)
     loading_table = _only(
         "loading", data.get("loading", {}), {"indentation_mm", "pivot", "direction"}
     )

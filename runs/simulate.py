@@ -318,7 +318,7 @@ def config_text(config: RunConfig) -> str:
     if config.source:
         text = config.source.read_text()
         written = load(config.source)
-        for part in ("mesh", "capsule", "growth", "solver"):
+        for part in ("mesh", "capsule", "phases", "growth", "solver"):
             held = config.joint if part in ("mesh", "capsule") else config
             value = getattr(held, part)
             if value != getattr(written.joint if held is config.joint else written, part):
@@ -534,14 +534,13 @@ class GrowingJoint:
 @dataclass
 class _Run:
     """What every sub-step of a run reads: the run, its folder, its metrics columns,
-    the rudiments' initial frames, the density law and the time stepping."""
+    the rudiments' initial frames and the density law."""
 
     config: RunConfig
     out: pathlib.Path
     cols: list[str]
     frames0: dict
     density: DensityParameters
-    control: integrator.StepControl
     comm: MPI.Comm
 
 
@@ -599,7 +598,6 @@ def run(
             xi_one_at=config.growth.xi_one_at,
             k_per_step=config.growth.k_per_step,
         ),
-        config.growth.control(),
         comm,
     )
     state = _open(the_run, resume)
@@ -648,9 +646,10 @@ def _open(the_run: _Run, resume: bool) -> dict:
 def _grow_substep(the_run: _Run, state: dict, warm: dict) -> _Grown:
     """The next sub-step from the last completed one on disk: its mesh read back, its
     rates evaluated and the integrator's sub-step grown."""
-    config, control, comm = the_run.config, the_run.control, the_run.comm
-    n = config.growth.substeps
+    config, comm = the_run.config, the_run.comm
     step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
+    control = config.control_of_step(step)
+    n = control.substeps
     t = state.get("time_steps", step - 1 + (substep - 1) / n)
     try:
         jm = checkpoint.load(rudiments_only(config.joint), the_run.out / state["mesh"], comm)
@@ -670,6 +669,9 @@ def _grow_substep(the_run: _Run, state: dict, warm: dict) -> _Grown:
     growth_started = time.perf_counter()
     try:
         next_dt = state.get("next_dt_steps", control.first_dt_steps)
+        if substep == 1 and step > 1 and config.control_of_step(step - 1) != control:
+            # The last phase's sub-steps followed rates of another stepping.
+            next_dt = control.first_dt_steps
         sub = integrator.substep(joint, start, t, step, next_dt, control)
     except integrator.StepTooShort as error:
         raise RunError(f"{where}: {error}") from error

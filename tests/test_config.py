@@ -108,6 +108,11 @@ def edit(path, value):
         (("geometry", "gap_mm"), "0.2", "geometry.gap_mm"),
         (("growth",), {"substeps": 2.0}, "growth.substeps"),
         (("growth",), {"weight_per_MPa": True}, "growth.weight_per_MPa"),
+        # A phase's own stepping: the same checks, under the phase's key.
+        (("phases", 0, "growth"), {"tolerance": 0.0}, "phases[0].growth.tolerance"),
+        (("phases", 1, "growth"), {"integrator": "rk4"}, "phases[1].growth.integrator"),
+        (("phases", 0, "growth"), {"density": "linear"}, "phases[0].growth.density"),
+        (("phases", 0, "growth"), 0.1, "phases[0].growth"),
         # A name is one folder below --out, never a path out of it.
         (("name",), "..", "name"),
         (("name",), ".", "name"),
@@ -139,6 +144,17 @@ def edit(path, value):
 def test_bad_values_name_key_value_and_range(path, value, key):
     with pytest.raises(ConfigError, match=rf"^{re.escape(key)} = .* allowed "):
         config.parse(edit(path, value))
+
+
+def test_a_phase_steps_its_own_steps():
+    """A phase's growth table replaces the run's stepping keys in its steps only."""
+    data = edit(("phases", 0, "growth"), {"integrator": "fixed", "max_strain_increment": 0.05})
+    c = config.parse(data)
+    static, dynamic = c.control_of_step(1), c.control_of_step(3)
+    assert (static.integrator, static.max_increment) == ("fixed", 0.05)
+    assert static.substeps == dynamic.substeps == c.growth.substeps
+    assert dynamic == c.growth.control()
+    assert (dynamic.integrator, dynamic.max_increment) == ("heun", 0.1)
 
 
 def _table_keys():

@@ -3,7 +3,9 @@ at the end of a study's steps against its reference."""
 
 import pytest
 
-from benchmarks.first_steps import end_of, parse_variant, table
+from benchmarks.first_steps import end_of, parse_variant, table, varied
+from models.validation import ParameterError
+from runs.config import load
 
 
 def test_a_variant_reads_numbers_as_numbers_and_words_as_words():
@@ -12,6 +14,19 @@ def test_a_variant_reads_numbers_as_numbers_and_words_as_words():
     assert values == {"integrator": "fixed", "max_strain_increment": 0.1}
     with pytest.raises(SystemExit, match="tolerance"):
         parse_variant(["bad", "tolerance"])
+
+
+def test_a_variant_sets_a_key_everywhere_or_for_a_kind_of_phase():
+    base = load("hinge-2d")
+    base = varied(base, {"static.integrator": "fixed", "static.substeps": 2})
+    assert base.control_of_step(1).integrator == "fixed"
+    assert base.control_of_step(3).integrator == "heun"
+    everywhere = varied(base, {"integrator": "heun", "tolerance": 0.02})
+    static, dynamic = everywhere.control_of_step(1), everywhere.control_of_step(3)
+    assert (static.integrator, static.tolerance) == (dynamic.integrator, dynamic.tolerance)
+    assert (static.substeps, dynamic.substeps) == (2, 4)  # a key the variant left alone
+    with pytest.raises(ParameterError, match="growth.tolerance"):
+        varied(base, {"dynamic.tolerance": -1.0})
 
 
 def row(step, post, ant, curvature):

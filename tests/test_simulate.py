@@ -287,6 +287,29 @@ def test_adapted_sub_steps_resume_to_the_numbers_of_an_uninterrupted_run(comm, s
     assert sum(float(r["dt_steps"]) for r in substeps) == pytest.approx(2.0, abs=1e-8)
 
 
+def test_a_phase_grows_with_its_own_stepping(comm, shared_tmp_path):
+    """A static phase in 2 fixed Euler sub-steps, the dynamic one by "heun": the
+    static sub-steps are halves without an error estimate, and the dynamic phase
+    starts from heun's first length (1/8 of a step), not from the fixed one's."""
+    static = {**HINGE_PHASES[0], "growth": {"integrator": "fixed", "substeps": 2}}
+    data = {
+        "name": "test-hinge-phases",
+        "geometry": {"kind": "hinge", "dim": 2, "capsule": False, "mesh": "coarse"},
+        "poses": HINGE_POSES,
+        "phases": [static, HINGE_PHASES[1]],
+        "growth": {"biological_share": 0.8, "integrator": "heun", "substeps": 8},
+    }
+    rows = run(run_config.parse(data), shared_tmp_path / "phases", comm=comm)
+    first, second = (
+        [r for r in rows if r["step"] == str(step) and r["substep"] != "0"] for step in (1, 2)
+    )
+    assert [float(r["dt_steps"]) for r in first] == [0.5, 0.5]
+    assert all(r["error_estimate"] == "" for r in first)
+    assert float(second[0]["dt_steps"]) == pytest.approx(0.125)
+    assert int(second[0]["rejected_substeps"]) == 0
+    assert all(float(r["error_estimate"]) <= 0.01 for r in second)
+
+
 def test_warm_poses_resume_from_the_checkpointed_states(comm, shared_tmp_path):
     """solver.contact.warm_start: each pose starts from the state its last solve ended
     in, kept beside the checkpoint (the last one alone); a run stopped after a

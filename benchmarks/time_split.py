@@ -4,11 +4,14 @@
 
 Two measurements of one run's configuration, at its shipped mesh:
 
-1. One pose, from the run's first mesh: the pose solved as a growth step
+1. One pose, from the run's first mesh (or `--mesh`, a run's checkpoint: a
+   grown shape): the pose solved as a growth step
    solves it (solvers/joint_pose.py), with the contact solver's own split
    (pairing and sparsity, elastic assembly, each active-set pass's assembly
    and Krylov solve, stress recovery) and PETSc's event log for the
-   preconditioner set-up (PCSetUp) inside the Krylov solves (KSPSolve).
+   preconditioner set-up (PCSetUp) inside the Krylov solves (KSPSolve), and
+   per pass whether it was accurate or loose, how many points changed state,
+   how many are in the set after it, and the penetration.
 2. The first sub-step of the first growth step, through runs/simulate.py,
    under cProfile on rank 0: the time in each part of a sub-step by the function
    that does it (the mesh read back, the poses, the density and rates, the
@@ -19,8 +22,9 @@ Two measurements of one run's configuration, at its shipped mesh:
    8 sub-steps (at 2 the growth inverted a cell), which changes what is grown,
    not what a sub-step costs.
 
-The numbers go to benchmarks/results/profile-<name>-<ranks>ranks.json and
-.md. Run it alone on the machine.
+`--pose-only` leaves out the second. The numbers go to
+benchmarks/results/profile-<name>[-<tag>]-<ranks>ranks.json and .md. Run it
+alone on the machine.
 """
 
 from __future__ import annotations
@@ -42,9 +46,10 @@ from petsc4py import PETSc
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
+from runs import checkpoint  # noqa: E402
 from runs.config import load  # noqa: E402
 from runs.simulate import code_version, run  # noqa: E402
-from runs.zones import initial_mesh  # noqa: E402
+from runs.zones import initial_mesh, rudiments_only  # noqa: E402
 from solvers.joint_pose import load_pose  # noqa: E402
 
 EVENTS = ("KSPSolve", "PCSetUp", "MatAssemblyEnd")
@@ -83,16 +88,21 @@ def since(before: dict[str, float]) -> dict[str, float]:
     return {e: now[e] - before[e] for e in EVENTS}
 
 
-def profile_pose(name: str, pose: str, comm: MPI.Comm) -> dict:
-    """One pose from the run's first mesh (see the module docstring)."""
+def profile_pose(name: str, pose: str, comm: MPI.Comm, mesh: pathlib.Path | None = None) -> dict:
+    """One pose from the run's first mesh, or from the checkpoint `mesh` (see the
+    module docstring)."""
     config = load(name)
     started = time.perf_counter()
-    jm = initial_mesh(config, comm)
+    if mesh is None:
+        jm = initial_mesh(config, comm)
+    else:
+        jm = checkpoint.load(rudiments_only(config.joint), mesh, comm)
     meshed = time.perf_counter() - started
     before = petsc_times()
     result = load_pose(jm, config.joint, config.joint_at(pose), config.loading, config.solver, pose)
     return {
         "pose": pose,
+        "mesh": "first" if mesh is None else mesh.name,
         "mesh_s": meshed,
         "cells": comm.allreduce(jm.mesh.topology.index_map(jm.mesh.topology.dim).size_local),
         "active_set_iterations": result.active_set_iterations,
@@ -134,15 +144,20 @@ def profile_substeps(name: str, comm: MPI.Comm) -> dict:
     }
 
 
+def _mesh_name(pose: dict) -> str:
+    mesh = pose.get("mesh", "first")
+    return "first mesh" if mesh == "first" else f"mesh {mesh}"
+
+
 def markdown(result: dict) -> str:
-    pose, sub = result["pose"], result["substeps"]
+    pose, sub = result["pose"], result.get("substeps")
     t = pose["timings"]
     lines = [
         f"Profile of {result['config']} on {result['ranks']} ranks (benchmarks/time_split.py, "
         f"code {result['code']}; rank 0's times).",
         "",
-        f"**One pose** ({pose['pose']}, first mesh of {pose['cells']} cells, meshed in "
-        f"{pose['mesh_s']:.1f} s): {t['solve_s']:.1f} s, {pose['active_set_iterations']} "
+        f"**One pose** ({pose['pose']}, {_mesh_name(pose)} of {pose['cells']} cells, "
+        f"read in {pose['mesh_s']:.1f} s): {t['solve_s']:.1f} s, {pose['active_set_iterations']} "
         f"active-set passes, {pose['krylov_iterations']} Krylov iterations.",
         "",
         "| part | s | share |",
@@ -161,11 +176,18 @@ def markdown(result: dict) -> str:
         lines.append(f"| {label} | {seconds:.2f} | {seconds / t['solve_s']:.0%} |")
     lines += [
         "",
-        "| active-set pass | Krylov iterations | assembly s | solve s |",
-        "| --- | --- | --- | --- |",
+        "| active-set pass | solve | Krylov iterations | points changed | points in the set "
+        "| penetration (mm) | assembly s | solve s |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for i, p in enumerate(t["passes"], 1):
-        lines.append(f"| {i} | {p['krylov']} | {p['assembly_s']:.2f} | {p['solve_s']:.2f} |")
+        lines.append(
+            f"| {i} | {'accurate' if p['accurate'] else 'loose'} | {p['krylov']} | "
+            f"{p['changed']} | {p['active']} | {p['penetration_mm']:.1e} | "
+            f"{p['assembly_s']:.2f} | {p['solve_s']:.2f} |"
+        )
+    if sub is None:
+        return "\n".join(lines) + "\n"
     lines += [
         "",
         f"**The first {sub['substeps']} sub-step(s) of 8 of the first growth step** "
@@ -195,6 +217,9 @@ def main(argv: list[str]) -> None:
     )
     parser.add_argument("name", nargs="?", default="hinge-3d-share80")
     parser.add_argument("--pose", default="90", help="the pose of the single-pose profile")
+    parser.add_argument("--mesh", type=pathlib.Path, default=None, help="a run's checkpoint")
+    parser.add_argument("--pose-only", action="store_true", help="no sub-step profile")
+    parser.add_argument("--tag", default="", help="in the results' file names")
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     PETSc.Log.begin()
@@ -202,11 +227,12 @@ def main(argv: list[str]) -> None:
         "config": args.name,
         "code": code_version(),
         "ranks": comm.size,
-        "pose": profile_pose(args.name, args.pose, comm),
-        "substeps": profile_substeps(args.name, comm),
+        "pose": profile_pose(args.name, args.pose, comm, args.mesh),
+        "substeps": None if args.pose_only else profile_substeps(args.name, comm),
     }
     if comm.rank == 0:
-        path = HERE / "results" / f"profile-{args.name}-{comm.size}ranks"
+        tag = f"-{args.tag}" if args.tag else ""
+        path = HERE / "results" / f"profile-{args.name}{tag}-{comm.size}ranks"
         path.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
         path.with_suffix(".md").write_text(markdown(result))
         print(markdown(result), flush=True)

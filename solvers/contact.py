@@ -566,6 +566,12 @@ class ContactSolver:
                         float(np.max(-G[pressed], initial=0.0)), op=MPI.MAX
                     )
                     settled = set_settled
+                passes[-1].update(
+                    accurate=rtol <= tight,
+                    changed=changed,
+                    active=n_active,
+                    penetration_mm=penetration,
+                )
                 if monitor is not None:
                     monitor(iteration, krylov[-1], changed, n_active, penetration)
                 if rtol > tight:

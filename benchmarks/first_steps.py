@@ -15,7 +15,8 @@ and depth, the proximal posterior/anterior growth ratio and the contact force of
 the last sub-step's poses, with the change from the reference. Run it alone on
 the machine, one variant after another. A KEY holds in every step (a phase's
 own value of it is dropped); KIND.KEY (say static.max_strain_increment) sets it
-for the phases of that kind only.
+for the phases of that kind only. `--mesh LEVEL` runs every variant on a named
+mesh level (models/parameters.py, MeshSize.LEVELS) instead of the run's own.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from mpi4py import MPI
 
 from runs.config import RunConfig, load
 from runs.measures.outcomes import growth_ratio
-from runs.simulate import code_version, run
+from runs.simulate import code_version, run, with_mesh_level
 
 MEASURES = (
     "distal_curvature_per_mm",
@@ -86,8 +87,15 @@ def varied(config: RunConfig, values: dict) -> RunConfig:
     return dataclasses.replace(config, growth=growth, phases=tuple(phases))
 
 
-def study(name: str, variants: list[tuple[str, dict]], steps: int, out: pathlib.Path, comm) -> dict:
-    base = load(name)
+def study(
+    name: str,
+    variants: list[tuple[str, dict]],
+    steps: int,
+    out: pathlib.Path,
+    comm,
+    mesh: str | None = None,
+) -> dict:
+    base = load(name) if mesh is None else with_mesh_level(load(name), mesh)
     results = []
     for label, values in variants:
         config = varied(base, values)
@@ -116,6 +124,7 @@ def study(name: str, variants: list[tuple[str, dict]], steps: int, out: pathlib.
     return {
         "config": name,
         "steps": steps,
+        "mesh": str(base.joint.mesh),
         "ranks": comm.size,
         "code": code_version(),
         "variants": results,
@@ -127,7 +136,8 @@ def table(result: dict) -> str:
     cols = [k for k in MEASURES if k in result["variants"][0]["end"]]
     head = ["variant", "sub-steps (rejected)", "s", "contact s"] + cols
     lines = [
-        f"{result['config']}, the first {result['steps']} step(s), on {result['ranks']} ranks "
+        f"{result['config']}, the first {result['steps']} step(s), mesh {result.get('mesh', '')}, "
+        f"on {result['ranks']} ranks "
         f"(benchmarks/first_steps.py, code {result['code']}); the shape at the end, and in "
         f"brackets its change from {result['variants'][0]['variant']}:",
         "",
@@ -160,17 +170,21 @@ def main(argv=None) -> None:
         metavar="NAME KEY=VALUE",
         help="a name and [growth] values",
     )
+    parser.add_argument(
+        "--mesh", choices=("coarse", "default", "fine"), help="a named mesh level, not the run's"
+    )
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/first-steps"))
     parser.add_argument(
         "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
     )
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
-    result = study(
-        args.config, [parse_variant(v) for v in args.variant], args.steps, args.out, comm
-    )
+    variants = [parse_variant(v) for v in args.variant]
+    out = args.out if args.mesh is None else args.out / args.mesh
+    result = study(args.config, variants, args.steps, out, comm, args.mesh)
     if comm.rank == 0:
-        stem = args.results / f"first-steps-{args.config}-{args.steps}"
+        level = "" if args.mesh is None else f"-{args.mesh}"
+        stem = args.results / f"first-steps-{args.config}{level}-{args.steps}"
         stem.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
         stem.with_suffix(".md").write_text(table(result))
         print(table(result))

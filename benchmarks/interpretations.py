@@ -2,10 +2,12 @@
 
     env/run mpirun -n 2 python3 benchmarks/interpretations.py \
         [--pivot proximal_centre rolling] [--direction distal_axis centres] \
-        [--stimulus signed] [--support-band-mm 0] [--out out/interpretations]
+        [--stimulus signed] [--support-band-mm 0] [--inhibition resorbs] \
+        [--out out/interpretations] [--stem interpretations-2d]
 
 Every combination of the lists (each defaults to every value of its option,
-except the stimulus, "signed", and the support band, 0) runs every 2D paper
+except the stimulus, "signed", the support band, 0, and inhibition, "resorbs")
+runs every 2D paper
 run at the shipped, converged defaults (docs/convergence.md) into
 OUT/<combination>/<run>/, resuming; a finished one is read back. The
 biological-only run, which no reading changes, runs once, into
@@ -17,7 +19,8 @@ whose poses a combination cannot press is not run, and the table says why
 Every finished combination found under OUT goes into
 benchmarks/results/interpretations-2d.md and .json: one row per combination,
 one column per finding of the paper (runs/measures/outcomes.py), each cell the
-verdict with its margin. interpretations-2d.png draws the final sagittal
+verdict with its margin (`--stem` names them otherwise: a study of a few
+combinations beside the committed table). interpretations-2d.png draws the final sagittal
 profile of each run of each combination against biological-only growth (its
 outward height minus biological-only's, um, along the section).
 """
@@ -34,7 +37,7 @@ import numpy as np
 from mpi4py import MPI
 
 import models
-from growth.law import STIMULI
+from growth.law import INHIBITIONS, STIMULI
 from models.layout import load_direction
 from models.parameters import DIRECTIONS, PIVOTS
 from runs import checkpoint
@@ -51,12 +54,20 @@ LOADED = (
     "paralysis-2d-share80",
     "paralysis-2d-minus60-share80",
 )
-KEYS = ("loading.pivot", "loading.direction", "growth.stimulus", "growth.support_band_mm")
+KEYS = (
+    "loading.pivot",
+    "loading.direction",
+    "growth.stimulus",
+    "growth.support_band_mm",
+    "growth.inhibition",
+)
 
 
 def combination_name(readings: dict) -> str:
-    p, d, s, b = (readings[k] for k in KEYS)
-    return f"{p}-{d}-{s}-band{b:g}"
+    p, d, s, b = (readings[k] for k in KEYS[:4])
+    i = readings.get("growth.inhibition", "resorbs")  # absent from the readings run before it
+    # Today's inhibition unnamed: the names of the combinations run before it was an option.
+    return f"{p}-{d}-{s}-band{b:g}" + ("" if i == "resorbs" else f"-{i}")
 
 
 def signature(config: run_config.RunConfig) -> str:
@@ -72,6 +83,8 @@ def signature(config: run_config.RunConfig) -> str:
                 np.round(np.concatenate([f.apex, f.axis]), 12).tolist() for f in frames.values()
             ] + [np.round(load_direction(joint), 12).tolist()]
     growth = (config.growth.stimulus, config.growth.support_band_mm)
+    if config.growth.inhibition != "resorbs":  # as before the option: the runs made then match
+        growth += (config.growth.inhibition,)
     return json.dumps({"poses": poses, "growth": growth}, sort_keys=True)
 
 
@@ -268,10 +281,12 @@ def main(argv=None) -> None:
     parser.add_argument("--direction", nargs="+", default=list(DIRECTIONS), choices=DIRECTIONS)
     parser.add_argument("--stimulus", nargs="+", default=["signed"], choices=STIMULI)
     parser.add_argument("--support-band-mm", nargs="+", type=float, default=[0.0])
+    parser.add_argument("--inhibition", nargs="+", default=["resorbs"], choices=INHIBITIONS)
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/interpretations"))
     parser.add_argument(
         "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
     )
+    parser.add_argument("--stem", default="interpretations-2d", help="the results' file name")
     parser.add_argument(
         "--report-only", action="store_true", help="write the table of what is under --out"
     )
@@ -280,13 +295,13 @@ def main(argv=None) -> None:
     if not args.report_only:
         run_or_read(run_config.load(BIOLOGICAL), args.out / BIOLOGICAL, comm)
         for values in itertools.product(
-            args.pivot, args.direction, args.stimulus, args.support_band_mm
+            args.pivot, args.direction, args.stimulus, args.support_band_mm, args.inhibition
         ):
             run_combination(dict(zip(KEYS, values)), args.out, comm)
     if comm.rank == 0:
         rows = table(args.out)
         args.results.mkdir(parents=True, exist_ok=True)
-        stem = args.results / "interpretations-2d"
+        stem = args.results / args.stem
         stem.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
         stem.with_suffix(".md").write_text(markdown(rows))
         figure(args.out, rows, stem.with_suffix(".png"))

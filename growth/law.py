@@ -8,8 +8,11 @@
 sigma_h = tr(sigma)/3 in MPa with tension positive, one P1 function per load
 pose of the step; the mean runs over the poses. The paper's "sh is the
 compressive hydrostatic stress" is read by `stimulus`: the signed sigma_h, or
-only its compressive part min(sigma_h, 0) in each pose. Nodes outside the
-stimulus (near the supports, growth.support_band_mm) keep eps_m = 0. All
+only its compressive part min(sigma_h, 0) in each pose. Whether inhibition
+may shrink the cartilage is read by `inhibition`: "resorbs" lets the net rate
+eps_b + eps_m fall below zero, "stops" floors it at zero (eps_m >= -eps_b).
+Nodes outside the stimulus (near the supports, growth.support_band_mm) keep
+eps_m = 0. All
 fields are P1 functions on
 the same space, so the law is a per-node operation on their arrays (ghosts
 included, hence consistent without communication).
@@ -35,6 +38,7 @@ class Phase(str, Enum):
 
 SIGN = {Phase.STATIC: 1.0, Phase.DYNAMIC: -1.0}
 STIMULI = ("signed", "compressive")
+INHIBITIONS = ("resorbs", "stops")
 
 
 @dataclass(frozen=True)
@@ -42,16 +46,20 @@ class GrowthLawParameters:
     """weight_per_MPa: mechanobiological weight w [1/MPa], >= 0; 0 = biological only.
     dt_steps: growth time of one step [steps], > 0.
     stimulus: "signed" (sigma_h as it is) or "compressive" (min(sigma_h, 0)).
+    inhibition: "resorbs" (the net rate may be negative: the cartilage shrinks)
+        or "stops" (the net rate floored at zero: inhibition stops growth).
     """
 
     weight_per_MPa: float = 1.0
     dt_steps: float = 1.0
     stimulus: str = "signed"
+    inhibition: str = "resorbs"
 
     def __post_init__(self):
         number("weight_per_MPa", self.weight_per_MPa, 0.0)
         positive("dt_steps", self.dt_steps)
         choice("stimulus", self.stimulus, STIMULI)
+        choice("inhibition", self.inhibition, INHIBITIONS)
 
 
 @dataclass(frozen=True)
@@ -78,7 +86,8 @@ def growth_rates(
             an unloaded step, eps_m = 0), interpolated into the space of cd,
             which is exact when they are P1 on the same mesh.
         phase: static or dynamic.
-        params: the weight, the growth time and the reading of the stimulus.
+        params: the weight, the growth time and the readings of the stimulus and
+            of inhibition.
         stimulated: per node of cd's space (ghosts included), whether it takes
             the stimulus; None: every node.
 
@@ -104,6 +113,8 @@ def growth_rates(
     )
     eps_b.x.array[:] = cd.x.array
     eps_m.x.array[:] = SIGN[phase] * params.weight_per_MPa * cd.x.array * mean_sigma.x.array
+    if params.inhibition == "stops":
+        eps_m.x.array[:] = np.maximum(eps_m.x.array, -eps_b.x.array)
     eps_g.x.array[:] = (eps_b.x.array + eps_m.x.array) * params.dt_steps
     return GrowthRates(eps_b, eps_m, eps_g)
 

@@ -46,7 +46,7 @@ import models
 from growth.density import DensityParameters
 from growth.eigenstrain import EigenstrainParameters
 from growth.integrator import INTEGRATORS, StepControl
-from growth.law import STIMULI
+from growth.law import INHIBITIONS, STIMULI
 from growth.warp import QualityParameters
 from models.layout import check_contained, first_touch
 from models.parameters import DIRECTIONS, PIVOTS
@@ -183,6 +183,11 @@ class Growth:
     stimulus: which sigma_h drives eps_m, the paper's "sh is the compressive
     hydrostatic stress": "signed" (tension inverts the effect) or "compressive"
     (min(sigma_h, 0): tension neither promotes nor inhibits).
+    inhibition: whether the paper's "inhibits" may shrink the cartilage:
+    "resorbs" (the net rate eps_b + eps_m may fall below zero, as the law is
+    written) or "stops" (the net rate floored at zero: inhibition stops growth,
+    never undoes it). w is calibrated on the law without the floor, so that the
+    two readings of one run differ in the floor alone.
     support_band_mm: nodes within this distance of the clamped and loaded ends
     take no stimulus, and do not count in the calibration of w: the paper's
     Fig. 2 shows compression "due to the fixed boundary condition" there (0:
@@ -207,6 +212,7 @@ class Growth:
     substeps: int = 4
     max_strain_increment: float = 0.1
     stimulus: str = "signed"
+    inhibition: str = "resorbs"
     support_band_mm: float = 0.0
     k_per_step: float = DensityParameters.k_per_step
     integrator: str = "heun"
@@ -221,6 +227,7 @@ class Growth:
         whole("growth.substeps", self.substeps, 1, MAX_SUBSTEPS)
         number("growth.max_strain_increment", self.max_strain_increment, 0.0, 1.0, low_open=True)
         choice("growth.stimulus", self.stimulus, STIMULI)
+        choice("growth.inhibition", self.inhibition, INHIBITIONS)
         number("growth.support_band_mm", self.support_band_mm, 0.0, 10.0)
         number("growth.k_per_step", self.k_per_step, 0.0, 1.0, low_open=True)
         choice("growth.integrator", self.integrator, INTEGRATORS)

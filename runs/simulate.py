@@ -170,8 +170,10 @@ def calibrated_weight(
     """The weight w that gives both rudiments together the biological share
     `share`: with B = int |eps_b| and M = int |eps_m| at w = 1 (the run's
     reading of the stimulus, on the nodes that take it), the share is
-    B / (B + w M)."""
-    unit = growth_rates(cd, sigmas, phase, dataclasses.replace(law, weight_per_MPa=1.0), stimulated)
+    B / (B + w M). The floor of growth.inhibition = "stops" is left out: it would
+    make the share depend on w, and the run's two readings should share one w."""
+    unit_law = dataclasses.replace(law, weight_per_MPa=1.0, inhibition="resorbs")
+    unit = growth_rates(cd, sigmas, phase, unit_law, stimulated)
     mesh = cd.function_space.mesh
     dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)(tuple(int(b) for b in RUDIMENTS))
     B, M = (
@@ -298,6 +300,7 @@ def readings(config: RunConfig) -> dict:
         "loading.pivot": k.pivot,
         "loading.direction": k.direction,
         "growth.stimulus": g.stimulus,
+        "growth.inhibition": g.inhibition,
         "growth.support_band_mm": g.support_band_mm,
         "growth.k_per_step": g.k_per_step,
         "growth.density": g.density,
@@ -375,7 +378,9 @@ def evaluate_rates(
         s.x.array[:] = p.sigma_h
         sigmas.append(s)
     stimulated = stimulated_nodes(jm, W, frames0, config.growth.support_band_mm)
-    law = GrowthLawParameters(dt_steps=1.0, stimulus=config.growth.stimulus)
+    law = GrowthLawParameters(
+        dt_steps=1.0, stimulus=config.growth.stimulus, inhibition=config.growth.inhibition
+    )
     if sigmas and config.growth.biological_share is not None and "weight_per_MPa" not in state:
         state["weight_per_MPa"] = calibrated_weight(
             cd, sigmas, kind, jm.cell_tags, config.growth.biological_share, law, stimulated

@@ -98,6 +98,7 @@ def edit(path, value):
         (("loading",), {"direction": "down"}, "loading.direction"),
         (("loading",), {"spin": 1.0}, "loading.spin"),
         (("growth",), {"stimulus": "tensile"}, "growth.stimulus"),
+        (("growth",), {"inhibition": "never"}, "growth.inhibition"),
         (("growth",), {"support_band_mm": -0.1}, "growth.support_band_mm"),
         (("growth",), {"k_per_step": 0.0}, "growth.k_per_step"),
         (("growth",), {"k_per_step": "11e3"}, "growth.k_per_step"),
@@ -197,8 +198,14 @@ def test_a_direction_that_cannot_press_names_the_pose():
 
 def test_open_readings_reach_the_run():
     data = edit(("loading",), {"pivot": "distal_centre", "direction": "centres"})
-    data["growth"] = {"stimulus": "compressive", "support_band_mm": 0.1, "k_per_step": 0.02}
+    data["growth"] = {
+        "stimulus": "compressive",
+        "support_band_mm": 0.1,
+        "k_per_step": 0.02,
+        "inhibition": "stops",
+    }
     c = config.parse(data)
+    assert c.growth.inhibition == "stops"
     assert c.joint.kinematics == models.Kinematics("distal_centre", "centres", (45.0, 0.0))
     assert c.joint_at("90").kinematics == c.joint.kinematics
     assert (c.growth.stimulus, c.growth.support_band_mm, c.growth.k_per_step) == (

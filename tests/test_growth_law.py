@@ -145,6 +145,36 @@ def test_compressive_stimulus_ignores_tension_pose_by_pose(fields):
     assert np.all(only_tension.mechanical.x.array == 0)
 
 
+def test_inhibition_that_stops_floors_the_net_rate_at_zero(fields):
+    """inhibition = "stops": where the mechanical rate would undo more than the
+    biological one (static compression past 1/w, dynamic tension past 1/w), the net
+    rate is zero; where it only slows or promotes growth, the law is unchanged."""
+    tags, cd, uniform = fields
+    x = cd.function_space.tabulate_dof_coordinates()
+    sigma = uniform(0.0)
+    sigma.x.array[:] = -2.0 * x[:, 1]  # 0 to -2 MPa: w sigma_h passes -1 at y = 0.5
+    w = 1.0
+    for phase, inhibited in ((Phase.STATIC, x[:, 1] > 0.5), (Phase.DYNAMIC, None)):
+        law = GrowthLawParameters(weight_per_MPa=w, inhibition="resorbs")
+        resorbs = growth_rates(cd, [sigma], phase, law)
+        stops = growth_rates(cd, [sigma], phase, GrowthLawParameters(w, inhibition="stops"))
+        if inhibited is None:  # dynamic compression promotes: nothing to floor
+            np.testing.assert_array_equal(stops.strain.x.array, resorbs.strain.x.array)
+            continue
+        assert np.any(resorbs.strain.x.array[inhibited] < 0)  # the case has resorption
+        np.testing.assert_array_equal(stops.strain.x.array[inhibited], 0.0)
+        np.testing.assert_array_equal(
+            stops.strain.x.array[~inhibited], resorbs.strain.x.array[~inhibited]
+        )
+        np.testing.assert_allclose(
+            stops.mechanical.x.array[inhibited], -stops.biological.x.array[inhibited], rtol=0
+        )
+    tension = growth_rates(
+        cd, [uniform(3.0)], Phase.DYNAMIC, GrowthLawParameters(w, inhibition="stops")
+    )
+    np.testing.assert_array_equal(tension.strain.x.array, 0.0)
+
+
 def test_nodes_outside_the_stimulus_grow_biologically(fields):
     """`stimulated` False: eps_m = 0 there, the law unchanged elsewhere."""
     tags, cd, uniform = fields
@@ -159,3 +189,5 @@ def test_nodes_outside_the_stimulus_grow_biologically(fields):
 def test_bad_stimulus_is_named():
     with pytest.raises(ValueError, match="stimulus = 'tensile'.*'signed'"):
         GrowthLawParameters(stimulus="tensile")
+    with pytest.raises(ValueError, match="inhibition = 'never'.*'resorbs'"):
+        GrowthLawParameters(inhibition="never")

@@ -25,6 +25,7 @@ from solvers.joint_pose import PoseError, into_pose
 # One explicit sub-step a step, one set of pose solves: the tests of everything but the
 # adaptive steps take the cheapest stepping.
 ONE_SUBSTEP = {"integrator": "fixed", "substeps": 1, "max_strain_increment": 0.25}
+BODIES = ("proximal", "distal")
 
 
 def configuration(kind="hinge", phases=None, poses=None, **geometry):
@@ -186,6 +187,27 @@ def test_biological_share_sets_the_weight(comm, shared_tmp_path):
     assert rows[2]["weight_per_MPa"] == static["weight_per_MPa"]
     for pose in ("45", "90", "120"):
         assert float(rows[2][f"pose_{pose}_force_mN"]) > 0
+
+
+def test_inhibition_that_stops_keeps_the_weight_and_never_shrinks_a_rudiment(
+    comm, shared_tmp_path
+):
+    """growth.inhibition = "stops" in the hinge's static step at share 0.8: the weight
+    is the one calibrated without the floor, and no node's growth strain is negative.
+    A free body's stresses integrate to zero, so its volume grows by the integral of
+    3 eps_g (to first order): it cannot shrink, and it grows more than where the
+    compressed tip resorbs."""
+    volumes = {}
+    for inhibition in ("resorbs", "stops"):
+        config = hinge_configuration(biological_share=0.8, inhibition=inhibition)
+        rows = run(config, shared_tmp_path / f"inhibition-{inhibition}", stop_after=1, comm=comm)
+        volumes[inhibition] = {b: [float(r[f"{b}_volume_mm3"]) for r in rows] for b in BODIES}
+        volumes[inhibition]["w"] = rows[1]["weight_per_MPa"]
+    assert volumes["stops"]["w"] == volumes["resorbs"]["w"]
+    for body in BODIES:
+        start, grown = volumes["stops"][body]
+        assert grown > start
+        assert grown > volumes["resorbs"][body][1]
 
 
 def test_same_numbers_on_one_and_two_ranks(comm, shared_tmp_path):

@@ -12,10 +12,10 @@ only its compressive part min(sigma_h, 0) in each pose. Whether inhibition
 may shrink the cartilage is read by `inhibition`: "resorbs" lets the net rate
 eps_b + eps_m fall below zero, "stops" floors it at zero (eps_m >= -eps_b).
 Nodes outside the stimulus (near the supports, growth.support_band_mm) keep
-eps_m = 0. All
-fields are P1 functions on
-the same space, so the law is a per-node operation on their arrays (ghosts
-included, hence consistent without communication).
+eps_m = 0. All fields are P1 functions on the same space, so the law is a
+per-node operation on their arrays (ghosts included, hence consistent without
+communication); only the averaging of the stimulus over a length
+(`stimulus_length_mm`, growth/smoothing.py) solves.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import numpy as np
 import ufl
 from mpi4py import MPI
 
+from growth.smoothing import smoothed
 from models.validation import check, choice, number, positive
 
 
@@ -39,6 +40,7 @@ class Phase(str, Enum):
 SIGN = {Phase.STATIC: 1.0, Phase.DYNAMIC: -1.0}
 STIMULI = ("signed", "compressive")
 INHIBITIONS = ("resorbs", "stops")
+MAX_STIMULUS_LENGTH_MM = 1.0  # about a rudiment's radius: longer averages the joint away
 
 
 @dataclass(frozen=True)
@@ -48,18 +50,22 @@ class GrowthLawParameters:
     stimulus: "signed" (sigma_h as it is) or "compressive" (min(sigma_h, 0)).
     inhibition: "resorbs" (the net rate may be negative: the cartilage shrinks)
         or "stops" (the net rate floored at zero: inhibition stops growth).
+    stimulus_length_mm: the length [mm] over which the stimulus is averaged
+        (growth/smoothing.py), >= 0; 0: sigma_h at the nodes, as the paper.
     """
 
     weight_per_MPa: float = 1.0
     dt_steps: float = 1.0
     stimulus: str = "signed"
     inhibition: str = "resorbs"
+    stimulus_length_mm: float = 0.0
 
     def __post_init__(self):
         number("weight_per_MPa", self.weight_per_MPa, 0.0)
         positive("dt_steps", self.dt_steps)
         choice("stimulus", self.stimulus, STIMULI)
         choice("inhibition", self.inhibition, INHIBITIONS)
+        number("stimulus_length_mm", self.stimulus_length_mm, 0.0, MAX_STIMULUS_LENGTH_MM)
 
 
 @dataclass(frozen=True)
@@ -86,8 +92,8 @@ def growth_rates(
             an unloaded step, eps_m = 0), interpolated into the space of cd,
             which is exact when they are P1 on the same mesh.
         phase: static or dynamic.
-        params: the weight, the growth time and the readings of the stimulus and
-            of inhibition.
+        params: the weight, the growth time, the readings of the stimulus and
+            of inhibition, and the stimulus's length.
         stimulated: per node of cd's space (ghosts included), whether it takes
             the stimulus; None: every node.
 
@@ -104,6 +110,8 @@ def growth_rates(
             np.minimum(pose.x.array, 0.0) if params.stimulus == "compressive" else pose.x.array
         )
         mean_sigma.x.array[:] += stimulus / len(sigma_h)
+    if sigma_h and params.stimulus_length_mm > 0:
+        mean_sigma = smoothed(mean_sigma, params.stimulus_length_mm)
     if stimulated is not None:
         mean_sigma.x.array[~stimulated] = 0.0
 

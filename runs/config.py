@@ -46,7 +46,7 @@ import models
 from growth.density import DensityParameters
 from growth.eigenstrain import EigenstrainParameters
 from growth.integrator import INTEGRATORS, StepControl
-from growth.law import INHIBITIONS, STIMULI
+from growth.law import INHIBITIONS, MAX_STIMULUS_LENGTH_MM, STIMULI
 from growth.warp import QualityParameters
 from models.layout import check_contained, first_touch
 from models.parameters import DIRECTIONS, PIVOTS
@@ -188,6 +188,10 @@ class Growth:
     written) or "stops" (the net rate floored at zero: inhibition stops growth,
     never undoes it). w is calibrated on the law without the floor, so that the
     two readings of one run differ in the floor alone.
+    stimulus_length_mm: not the paper's: the stimulus averaged over this length
+    before it drives growth (growth/smoothing.py, a Helmholtz filter that keeps
+    its integral), so that what a pressed spot grows has a size of the model's
+    and not of the mesh's; 0 (the default): sigma_h at the nodes, as the paper.
     support_band_mm: nodes within this distance of the clamped and loaded ends
     take no stimulus, and do not count in the calibration of w: the paper's
     Fig. 2 shows compression "due to the fixed boundary condition" there (0:
@@ -213,6 +217,7 @@ class Growth:
     max_strain_increment: float = 0.1
     stimulus: str = "signed"
     inhibition: str = "resorbs"
+    stimulus_length_mm: float = 0.0
     support_band_mm: float = 0.0
     k_per_step: float = DensityParameters.k_per_step
     integrator: str = "heun"
@@ -228,6 +233,7 @@ class Growth:
         number("growth.max_strain_increment", self.max_strain_increment, 0.0, 1.0, low_open=True)
         choice("growth.stimulus", self.stimulus, STIMULI)
         choice("growth.inhibition", self.inhibition, INHIBITIONS)
+        number("growth.stimulus_length_mm", self.stimulus_length_mm, 0.0, MAX_STIMULUS_LENGTH_MM)
         number("growth.support_band_mm", self.support_band_mm, 0.0, 10.0)
         number("growth.k_per_step", self.k_per_step, 0.0, 1.0, low_open=True)
         choice("growth.integrator", self.integrator, INTEGRATORS)

@@ -301,6 +301,7 @@ def readings(config: RunConfig) -> dict:
         "loading.direction": k.direction,
         "growth.stimulus": g.stimulus,
         "growth.inhibition": g.inhibition,
+        "growth.stimulus_length_mm": g.stimulus_length_mm,
         "growth.support_band_mm": g.support_band_mm,
         "growth.k_per_step": g.k_per_step,
         "growth.density": g.density,
@@ -378,8 +379,12 @@ def evaluate_rates(
         s.x.array[:] = p.sigma_h
         sigmas.append(s)
     stimulated = stimulated_nodes(jm, W, frames0, config.growth.support_band_mm)
+    g = config.growth
     law = GrowthLawParameters(
-        dt_steps=1.0, stimulus=config.growth.stimulus, inhibition=config.growth.inhibition
+        dt_steps=1.0,
+        stimulus=g.stimulus,
+        inhibition=g.inhibition,
+        stimulus_length_mm=g.stimulus_length_mm,
     )
     if sigmas and config.growth.biological_share is not None and "weight_per_MPa" not in state:
         state["weight_per_MPa"] = calibrated_weight(

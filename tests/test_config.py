@@ -99,6 +99,7 @@ def edit(path, value):
         (("loading",), {"spin": 1.0}, "loading.spin"),
         (("growth",), {"stimulus": "tensile"}, "growth.stimulus"),
         (("growth",), {"inhibition": "never"}, "growth.inhibition"),
+        (("growth",), {"stimulus_length_mm": -0.1}, "growth.stimulus_length_mm"),
         (("growth",), {"support_band_mm": -0.1}, "growth.support_band_mm"),
         (("growth",), {"k_per_step": 0.0}, "growth.k_per_step"),
         (("growth",), {"k_per_step": "11e3"}, "growth.k_per_step"),
@@ -203,9 +204,10 @@ def test_open_readings_reach_the_run():
         "support_band_mm": 0.1,
         "k_per_step": 0.02,
         "inhibition": "stops",
+        "stimulus_length_mm": 0.05,
     }
     c = config.parse(data)
-    assert c.growth.inhibition == "stops"
+    assert (c.growth.inhibition, c.growth.stimulus_length_mm) == ("stops", 0.05)
     assert c.joint.kinematics == models.Kinematics("distal_centre", "centres", (45.0, 0.0))
     assert c.joint_at("90").kinematics == c.joint.kinematics
     assert (c.growth.stimulus, c.growth.support_band_mm, c.growth.k_per_step) == (

@@ -6,23 +6,23 @@
         [--out out/interpretations] [--stem interpretations-2d]
 
 Every combination of the lists (each defaults to every value of its option,
-except the stimulus, "signed", the support band, 0, and inhibition, "resorbs")
-runs every 2D paper
-run at the shipped, converged defaults (docs/convergence.md) into
-OUT/<combination>/<run>/, resuming; a finished one is read back. The
-biological-only run, which no reading changes, runs once, into
-OUT/biological-2d/, and a run that a combination leaves as another left it
-(the aligned paralysis under every pivot, say) is linked to that one. A run
-whose poses a combination cannot press is not run, and the table says why
+except the stimulus, "signed", the support band, 0, and inhibition,
+"resorbs") runs every 2D paper run at the shipped, converged defaults
+(docs/convergence.md) into OUT/<combination>/<run>/, resuming; a finished one
+is read back. The biological-only run, which no reading changes, runs once,
+into OUT/biological-2d/, and a run that a combination leaves as another left
+it (the aligned paralysis under every pivot, say) is linked to that one. A
+run whose poses a combination cannot press is not run, and the table says why
 (models.layout.first_touch).
 
 Every finished combination found under OUT goes into
 benchmarks/results/interpretations-2d.md and .json: one row per combination,
 one column per finding of the paper (runs/measures/outcomes.py), each cell the
-verdict with its margin (`--stem` names them otherwise: a study of a few
-combinations beside the committed table). interpretations-2d.png draws the final sagittal
+verdict with its margin. interpretations-2d.png draws the final sagittal
 profile of each run of each combination against biological-only growth (its
-outward height minus biological-only's, um, along the section).
+outward height minus biological-only's, um, along the section). `--stem`
+names the three files otherwise, so that a study of a few combinations, in an
+OUT of its own, does not replace the committed table.
 """
 
 from __future__ import annotations

@@ -28,7 +28,6 @@ OUT of its own, does not replace the committed table.
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
 import json
 import pathlib
@@ -44,7 +43,7 @@ from runs import checkpoint
 from runs import config as run_config
 from runs.batch import finished, run_or_read
 from runs.measures.outcomes import assess
-from runs.metrics import read_metrics
+from runs.metrics import read_metrics, read_profile
 from runs.simulate import RunError
 
 BIOLOGICAL = "biological-2d"
@@ -224,13 +223,7 @@ def markdown(rows: list[dict]) -> str:
 
 def final_profile(folder: pathlib.Path, steps: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{body: (t_mm, h_mm)} of the sagittal profiles of a run's last step."""
-    with open(folder / "profiles" / f"step-{steps:04d}.csv", newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r["plane"] == "sagittal"]
-    out = {}
-    for body in ("proximal", "distal"):
-        mine = [r for r in rows if r["body"] == body]
-        out[body] = tuple(np.array([float(r[k]) for r in mine]) for k in ("t_mm", "h_mm"))
-    return out
+    return {body: (p["t_mm"], p["h_mm"]) for body, p in read_profile(folder, steps).items()}
 
 
 def _midline_aligned(t: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -9,6 +9,8 @@ import csv
 import io
 import pathlib
 
+import numpy as np
+
 from models.tags import RUDIMENTS
 from runs.atomic import write_text_atomically
 from runs.config import RunConfig
@@ -83,6 +85,20 @@ def read_metrics(path: pathlib.Path) -> list[dict]:
         return []
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
+
+
+def read_profile(folder: pathlib.Path, step: int, plane: str = "sagittal") -> dict:
+    """{body: {column: array}} of one plane's articular profiles of a run's step
+    (profiles/step-NNNN.csv, as write_profiles wrote it), in the order of the arc."""
+    with open(pathlib.Path(folder) / "profiles" / f"step-{step:04d}.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["plane"] == plane]
+    out = {}
+    for body in dict.fromkeys(r["body"] for r in rows):
+        mine = [r for r in rows if r["body"] == body]
+        out[body] = {
+            k: np.array([float(r[k]) for r in mine]) for k in mine[0] if k not in ("body", "plane")
+        }
+    return out
 
 
 def write_profiles(path: pathlib.Path, rows: list[dict]) -> None:

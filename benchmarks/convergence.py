@@ -15,6 +15,10 @@ Every paper run of the dimension is run
 reference of every change) where a case has not run the others; a number is
 then judged against the finest case that has it.
 
+`--list` prints the names of the study's cases; `--cases NAME ...` runs only
+those, so that a study can be one job a case and run on a cluster
+(docs/cluster.md), and a last job without it gathers the tables.
+
 Each simulation writes into OUT/<case>/<run>/ and resumes there, so a stopped
 study goes on where it stopped; a finished one is read back. The outcome
 numbers (runs/measures/outcomes.py) of every case go to
@@ -50,7 +54,12 @@ RUNS = {
         "paralysis-2d-share80",
         "paralysis-2d-minus60-share80",
     ],
-    3: ["biological-3d", "hinge-3d-share80", "ball_and_socket-3d-share80"],
+    3: [
+        "biological-3d",
+        "hinge-3d-share80",
+        "ball_and_socket-3d-share80",
+        "paralysis-3d-share80",
+    ],
 }
 
 
@@ -151,9 +160,7 @@ def run_case(
         "substeps": case.substeps,
         "tolerance": case.tolerance,
         "stepping": case.stepping,
-        "substeps_taken": {
-            name: len(r) - 1 for name, r in rows.items()
-        },
+        "substeps_taken": {name: len(r) - 1 for name, r in rows.items()},
         "numbers": numbers,
         "verdicts": verdicts,
         "wall_s": {k: round(v, 1) for k, v in seconds.items()},
@@ -361,11 +368,19 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--runs",
         nargs="+",
-        choices=[n for names in RUNS.values() for n in names[1:]],
+        choices=[n for names in RUNS.values() for n in names],
         default=None,
         help="run only these paper runs (and biological-only growth); the others are "
         "read back where they have finished",
     )
+    parser.add_argument(
+        "--cases",
+        nargs="+",
+        default=None,
+        help="run only these cases (names as --list gives them), one cluster job each "
+        "(docs/cluster.md); the tables are then of these cases",
+    )
+    parser.add_argument("--list", action="store_true", help="print the cases' names and stop")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/convergence"))
     parser.add_argument(
         "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
@@ -388,6 +403,16 @@ def main(argv=None) -> None:
         args.mesh_tolerance,
     )
     todo = {"both": mesh_cases + step_cases, "mesh": mesh_cases, "substeps": step_cases}[args.sweep]
+    names = list(dict.fromkeys(c.name for c in todo))
+    if args.list:
+        if comm.rank == 0:
+            print("\n".join(names))
+        return
+    unknown = sorted(set(args.cases or ()) - set(names))
+    if unknown:
+        raise SystemExit(f"--cases: {', '.join(unknown)} not among this study's: {' '.join(names)}")
+    if args.cases:
+        todo = [c for c in todo if c.name in args.cases]
     done = {}
     for case in todo:
         if case.name not in done:

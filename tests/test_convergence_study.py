@@ -44,3 +44,19 @@ def test_a_number_is_judged_against_the_finest_case_that_has_it():
 def test_a_verdict_that_flips_between_the_two_finest_is_unresolved():
     sweep = [case({}, {"v": False}), case({}, {"v": False}), case({}, {"v": True})]
     assert summarise(sweep)["verdicts"]["v"]["verdict"] == "unresolved"
+
+
+def test_the_cases_are_listed_and_a_case_not_among_them_is_refused(capsys):
+    """A cluster job names its case (docs/cluster.md): the names --list prints are
+    the mesh levels then the sub-step counts, and an unknown one stops the study
+    before anything runs."""
+    from mpi4py import MPI
+
+    from benchmarks.convergence import main
+
+    main(["--dim", "3", "--levels", "2", "--substeps", "1", "2", "--list"])
+    names = capsys.readouterr().out.split() if MPI.COMM_WORLD.rank == 0 else None
+    if names is not None:
+        assert names == ["h0.125-n4-sub1", "h0.0625-n8-sub1", "h0.0625-n8-sub2"]
+    with pytest.raises(SystemExit, match="--cases: h1-n1-sub1 not among"):
+        main(["--dim", "3", "--levels", "2", "--cases", "h1-n1-sub1"])

@@ -19,8 +19,16 @@ then judged against the finest case that has it.
 those, so that a study can be one job a case and run on a cluster
 (docs/cluster.md), and a last job without it gathers the tables.
 
+`--steps N` compares the cases over the first N growth steps only, where a
+whole run at the finest level would take more than a session (the 3D mesh
+sweep: docs/convergence.md); the results' names then end in -stepsN.
+
 Each simulation writes into OUT/<case>/<run>/ and resumes there, so a stopped
-study goes on where it stopped; a finished one is read back. The outcome
+study goes on where it stopped; a finished one is read back. Each finished
+run's metrics are also kept in benchmarks/results/convergence-<dim>d-runs/
+<case>/<run>.csv (and its config.toml), which are committed: a study of many
+sessions, or on a machine whose OUT is gone, reads its finished runs back from
+there and runs only the rest. The outcome
 numbers (runs/measures/outcomes.py) of every case go to
 benchmarks/results/convergence-<dim>d.json and .md: per level, the change
 between the two finest levels, the observed order of convergence from the
@@ -36,6 +44,7 @@ import dataclasses
 import json
 import math
 import pathlib
+import shutil
 
 from mpi4py import MPI
 
@@ -43,7 +52,7 @@ import models
 from runs import checkpoint
 from runs import config as run_config
 from runs.measures.outcomes import assess, outcome_numbers
-from runs.metrics import read_metrics
+from runs.metrics import read_metrics, write_metrics
 from runs.simulate import RunError, run
 
 RUNS = {
@@ -119,27 +128,64 @@ def cases(
     return meshes, steps
 
 
+def through(rows: list[dict], steps: float) -> list[dict]:
+    """The metrics rows of the first `steps` growth steps (the initial row included)."""
+    return [r for r in rows if float(r["time_steps"]) <= steps + 1e-9]
+
+
+def reached(rows: list[dict], steps: float) -> bool:
+    """Whether the rows go through `steps` growth steps."""
+    return bool(rows) and float(rows[-1]["time_steps"]) >= steps - 1e-9
+
+
 def run_case(
-    case: Case, dim: int, out: pathlib.Path, comm: MPI.Comm, names: list[str] | None = None
+    case: Case,
+    dim: int,
+    out: pathlib.Path,
+    comm: MPI.Comm,
+    names: list[str] | None = None,
+    steps: int | None = None,
+    records: pathlib.Path | None = None,
 ) -> dict:
     """Run the paper runs `names` of `dim` (default: every one) at `case`, resuming, and
     biological-only growth, which the changes are taken from; the other runs are read
-    back where they have finished. Their outcome numbers."""
+    back where they have finished. Their outcome numbers.
+
+    Args:
+        case: the mesh and the time stepping.
+        dim: 2 or 3.
+        out: the study's folder; each run in out/<case>/<run>/.
+        comm: the ranks.
+        names: the paper runs to run (the others are read back where finished).
+        steps: compare over the first `steps` growth steps only (None: all).
+        records: a folder that keeps each finished run's metrics as
+            <case>/<run>.csv (its configuration as <run>.toml), and where a run
+            whose own folder is gone (a new machine, a cleaned `out`) is read back
+            from: a study of many sessions goes on from its records.
+
+    Returns:
+        The case's outcome numbers, verdicts, sub-steps and seconds.
+    """
     rows, seconds, stopped = {}, {}, {}
     wanted = RUNS[dim] if names is None else [RUNS[dim][0], *names]
     for name in RUNS[dim]:
         folder = out / case.name / name
         config = configured(name, case)
+        last = config.steps if steps is None else min(steps, config.steps)
+        record = None if records is None else records / case.name / f"{name}.csv"
         state = checkpoint.read_state(folder / "state.json")
-        if state is not None and state["completed_steps"] == config.steps:
+        kept = read_metrics(record) if record is not None else []
+        if state is not None and state["completed_steps"] >= last:
             # Finished: read, not resumed, so that a study made before a change of
             # the shipped defaults (which its config.toml records) can be reported.
-            rows[name] = read_metrics(folder / "metrics.csv")
+            found = read_metrics(folder / "metrics.csv")
+        elif reached(kept, last):
+            found = kept
         elif name not in wanted:
             continue
         else:
             try:
-                rows[name] = run(config, folder, resume=True, comm=comm)
+                found = run(config, folder, resume=True, stop_after=last, comm=comm)
             except RunError as error:
                 # A failed solve, say: the case has no numbers for this run, and the
                 # study says why.
@@ -147,6 +193,13 @@ def run_case(
                 if comm.rank == 0:
                     print(f"[convergence] {case.name} {name}: stopped: {error}", flush=True)
                 continue
+        if record is not None and comm.rank == 0 and len(found) > len(kept):
+            record.parent.mkdir(parents=True, exist_ok=True)
+            write_metrics(record, list(found[0]), found)
+            if (folder / "config.toml").is_file():
+                # What made the numbers, since the shipped defaults may change.
+                shutil.copyfile(folder / "config.toml", record.with_suffix(".toml"))
+        rows[name] = through(found, last)
         # From the run's own record, so that a resumed study reports what the steps took.
         seconds[name] = sum(float(r["wall_s"]) for r in rows[name][1:])
         if comm.rank == 0:
@@ -160,6 +213,7 @@ def run_case(
         "substeps": case.substeps,
         "tolerance": case.tolerance,
         "stepping": case.stepping,
+        "steps": steps,
         "substeps_taken": {name: len(r) - 1 for name, r in rows.items()},
         "numbers": numbers,
         "verdicts": verdicts,
@@ -189,6 +243,8 @@ def summarise(sweep: list[dict]) -> dict:
     for key in keys:
         values = [c["numbers"].get(key) for c in sweep]
         present = [v for v in values if v is not None]
+        if not present:
+            continue  # a number no case could measure (its run had no such step)
         finest = present[-1]
         floor = absolute_floor(key)
         close = [
@@ -226,8 +282,13 @@ def absolute_floor(key: str) -> float:
     return 0.0
 
 
-def markdown(dim: int, meshes: list[dict], steps: list[dict]) -> str:
+def markdown(dim: int, meshes: list[dict], steps: list[dict], first: int | None = None) -> str:
     lines = [f"# Convergence, {dim}D", ""]
+    if first is not None:
+        lines += [
+            f"Over the first {first} growth steps only: the numbers are those of step {first}.",
+            "",
+        ]
     for title, sweep, label in (
         ("Mesh levels", meshes, lambda c: f"h {c['size_mm']:.4g}, n {c['contact_facets']}"),
         ("Growth sub-steps", steps, lambda c: c.get("stepping", f"{c['substeps']} sub-steps")),
@@ -380,6 +441,13 @@ def main(argv=None) -> None:
         help="run only these cases (names as --list gives them), one cluster job each "
         "(docs/cluster.md); the tables are then of these cases",
     )
+    parser.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="compare over the first STEPS growth steps only, where a whole finer run "
+        "would take too long (default: all)",
+    )
     parser.add_argument("--list", action="store_true", help="print the cases' names and stop")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/convergence"))
     parser.add_argument(
@@ -413,10 +481,15 @@ def main(argv=None) -> None:
         raise SystemExit(f"--cases: {', '.join(unknown)} not among this study's: {' '.join(names)}")
     if args.cases:
         todo = [c for c in todo if c.name in args.cases]
+    # Each finished run's metrics, kept with the results, so that a study longer than
+    # a session (or than a machine's `out`) resumes from what it committed.
+    records = args.results / f"convergence-{args.dim}d-runs"
     done = {}
     for case in todo:
         if case.name not in done:
-            done[case.name] = run_case(case, args.dim, args.out, comm, args.runs)
+            done[case.name] = run_case(
+                case, args.dim, args.out, comm, args.runs, args.steps, records
+            )
     meshes = [done[c.name] for c in mesh_cases if c.name in done and args.sweep != "substeps"]
     steps = [done[c.name] for c in step_cases if c.name in done and args.sweep != "mesh"]
     if comm.rank == 0:
@@ -428,9 +501,12 @@ def main(argv=None) -> None:
         )
         if args.tolerances or args.mesh_tolerance:
             stem = stem.with_name(stem.name + "-heun")
+        if args.steps is not None:
+            stem = stem.with_name(f"{stem.name}-steps{args.steps}")
         result = {
             "dim": args.dim,
             "ranks": comm.size,
+            "steps": args.steps,
             "mesh_levels": meshes,
             "substeps": steps,
             "summary": {
@@ -439,7 +515,7 @@ def main(argv=None) -> None:
             },
         }
         stem.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
-        stem.with_suffix(".md").write_text(markdown(args.dim, meshes, steps))
+        stem.with_suffix(".md").write_text(markdown(args.dim, meshes, steps, args.steps))
         plot(stem.with_suffix(".png"), meshes, steps)
         print(f"wrote {stem}.json, .md, .png", flush=True)
 

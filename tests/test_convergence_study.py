@@ -60,3 +60,38 @@ def test_the_cases_are_listed_and_a_case_not_among_them_is_refused(capsys):
         assert names == ["h0.125-n4-sub1", "h0.0625-n8-sub1", "h0.0625-n8-sub2"]
     with pytest.raises(SystemExit, match="--cases: h1-n1-sub1 not among"):
         main(["--dim", "3", "--levels", "2", "--cases", "h1-n1-sub1"])
+
+
+def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tmp_path):
+    """A study longer than a session resumes from the metrics it committed: run the
+    coarsest 2D hinge (and biological-only growth) for one step, delete the runs,
+    and the same study gives the same numbers from its records without running
+    again."""
+    import shutil
+
+    from mpi4py import MPI
+
+    from benchmarks.convergence import main
+
+    out, results = shared_tmp_path / "out", shared_tmp_path / "results"
+    study = ["--dim", "2", "--levels", "1", "--sweep", "mesh", "--runs", "hinge-2d-share80"]
+    study += ["--out", str(out), "--results", str(results)]
+    main([*study, "--steps", "1"])
+    first = (results / "convergence-2d-mesh-steps1.json").read_text()
+    case = results / "convergence-2d-runs" / "h0.125-n4-sub4"
+    assert sorted(p.name for p in case.iterdir()) == [
+        "biological-2d.csv",
+        "biological-2d.toml",
+        "hinge-2d-share80.csv",
+        "hinge-2d-share80.toml",
+    ]
+    MPI.COMM_WORLD.barrier()
+    if MPI.COMM_WORLD.rank == 0:
+        shutil.rmtree(out)
+    MPI.COMM_WORLD.barrier()
+    main([*study, "--steps", "1"])
+    assert not out.exists()
+    assert (results / "convergence-2d-mesh-steps1.json").read_text() == first
+    # The hinge's record ends after its first step's last sub-step.
+    hinge = (case / "hinge-2d-share80.csv").read_text().splitlines()
+    assert [line.split(",")[2] for line in hinge[1:]][-1] == "1"

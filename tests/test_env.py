@@ -127,6 +127,7 @@ def fake_root(tmp_path):
     root = tmp_path / "root"
     for folder in ("usr/bin", "tmp", "root", "home"):
         (root / folder).mkdir(parents=True)
+    (root / "usr/bin/python3").write_text("")
     (root / ".joint-env-stamp").write_text("fake")
     return root
 
@@ -159,6 +160,20 @@ def test_run_shares_the_folders_of_absolute_paths_outside_the_checkout(fake_root
         cwd=ENV.parent,
     )
     assert got == [checkout, str(study), str(tmp_path)]
+
+
+def test_a_folder_shared_once_is_shared_again(fake_root, tmp_path):
+    """bwrap leaves an empty mount point in the root for each folder it shared (the
+    first-run path: a fresh root, then a second call with the same --out). That
+    folder is no folder of the environment's and is shared again; one with a file
+    of the root below it, and the root's /tmp, are not."""
+    study = tmp_path / "study"
+    (study / "results").mkdir(parents=True)
+    (fake_root / str(study).lstrip("/") / "results").mkdir(parents=True)  # bwrap's leftovers
+    (fake_root / "usr/share").mkdir()
+    checkout = str(ENV.parent)
+    got = shares(fake_root, str(study), "/usr/share", "/usr/bin/python3", "/tmp", cwd=ENV.parent)
+    assert got == [checkout, str(study), "/usr/share"]
 
 
 def test_run_shares_the_working_directory(fake_root, tmp_path):

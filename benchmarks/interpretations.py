@@ -1,24 +1,26 @@
 """Which readings of the paper's open choices reproduce its findings.
 
-    env/run mpirun -n 2 python3 benchmarks/interpretations.py \
+    env/run mpirun -n 2 python3 benchmarks/interpretations.py [--dim 2] \
         [--pivot proximal_centre rolling] [--direction distal_axis centres] \
         [--stimulus signed] [--support-band-mm 0] [--inhibition resorbs] \
-        [--out out/interpretations] [--stem interpretations-2d]
+        [--runs hinge-2d-share80 ...] [--out out/interpretations] [--stem NAME]
 
 Every combination of the lists (each defaults to every value of its option,
 except the stimulus, "signed", the support band, 0, and inhibition,
-"resorbs") runs every 2D paper run at the shipped, converged defaults
-(docs/convergence.md) into OUT/<combination>/<run>/, resuming; a finished one
-is read back. The biological-only run, which no reading changes, runs once,
-into OUT/biological-2d/, and a run that a combination leaves as another left
+"resorbs"; in 3D the pivot and direction default to the shipped reading,
+a 3D run costing tens of minutes) runs every paper run of the dimension
+(or those of `--runs`) at the shipped defaults (docs/convergence.md) into
+OUT/<combination>/<run>/, resuming; a finished one is read back. The
+biological-only run, which no reading changes, runs once, into
+OUT/biological-<dim>d/, and a run that a combination leaves as another left
 it (the aligned paralysis under every pivot, say) is linked to that one. A
 run whose poses a combination cannot press is not run, and the table says why
 (models.layout.first_touch).
 
 Every finished combination found under OUT goes into
-benchmarks/results/interpretations-2d.md and .json: one row per combination,
+benchmarks/results/interpretations-<dim>d.md and .json: one row per combination,
 one column per finding of the paper (runs/measures/outcomes.py), each cell the
-verdict with its margin. interpretations-2d.png draws the final sagittal
+verdict with its margin. interpretations-<dim>d.png draws the final sagittal
 profile of each run of each combination against biological-only growth (its
 outward height minus biological-only's, um, along the section). `--stem`
 names the three files otherwise, so that a study of a few combinations, in an
@@ -46,13 +48,17 @@ from runs.measures.outcomes import assess
 from runs.metrics import read_metrics, read_profile
 from runs.simulate import RunError
 
-BIOLOGICAL = "biological-2d"
-LOADED = (
-    "hinge-2d-share80",
-    "ball_and_socket-2d-share80",
-    "paralysis-2d-share80",
-    "paralysis-2d-minus60-share80",
-)
+# The reference and the loaded paper runs of each dimension.
+BIOLOGICAL = {2: "biological-2d", 3: "biological-3d"}
+LOADED = {
+    2: (
+        "hinge-2d-share80",
+        "ball_and_socket-2d-share80",
+        "paralysis-2d-share80",
+        "paralysis-2d-minus60-share80",
+    ),
+    3: ("hinge-3d-share80", "ball_and_socket-3d-share80", "paralysis-3d-share80"),
+}
 KEYS = (
     "loading.pivot",
     "loading.direction",
@@ -98,12 +104,15 @@ def same_run_elsewhere(out: pathlib.Path, name: str, config: run_config.RunConfi
     return None
 
 
-def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
-    """Every loaded 2D paper run under `readings`; what stopped one goes to skipped.json.
-    A run another combination has already made (the same signature) is linked, not rerun."""
+def run_combination(
+    readings: dict, names: tuple[str, ...], out: pathlib.Path, comm: MPI.Comm
+) -> None:
+    """The loaded paper runs `names` under `readings`; what stopped one goes to
+    skipped.json. A run another combination has already made (the same signature) is
+    linked, not rerun."""
     folder = out / combination_name(readings)
     skipped, notes = {}, {}
-    for name in LOADED:
+    for name in names:
         try:
             config = run_config.with_options(run_config.load(name), readings)
         except run_config.ConfigError as error:
@@ -144,23 +153,23 @@ def run_combination(readings: dict, out: pathlib.Path, comm: MPI.Comm) -> None:
 # -- The table and the figure ---------------------------------------------------------------
 
 
-def finished_runs(folder: pathlib.Path) -> dict[str, list[dict]]:
+def finished_runs(folder: pathlib.Path, dim: int) -> dict[str, list[dict]]:
     runs = {}
-    for name in LOADED:
+    for name in LOADED[dim]:
         state = checkpoint.read_state(folder / name / "state.json")
         if state is not None and state["completed_steps"] == run_config.load(name).steps:
             runs[name] = read_metrics(folder / name / "metrics.csv")
     return runs
 
 
-def table(out: pathlib.Path) -> list[dict]:
+def table(out: pathlib.Path, dim: int) -> list[dict]:
     """One entry per finished combination under `out`: its readings, verdicts and skips."""
-    bio = read_metrics(out / BIOLOGICAL / "metrics.csv")
+    bio = read_metrics(out / BIOLOGICAL[dim] / "metrics.csv")
     rows = []
     for folder in sorted(p for p in out.iterdir() if (p / "readings.json").is_file()):
-        runs = finished_runs(folder)
-        runs[BIOLOGICAL] = bio
-        outcomes = assess(runs, 2, suffix="-share80")
+        runs = finished_runs(folder, dim)
+        runs[BIOLOGICAL[dim]] = bio
+        outcomes = assess(runs, dim, suffix="-share80")
         rows.append(
             {
                 "combination": folder.name,
@@ -185,7 +194,7 @@ def table(out: pathlib.Path) -> list[dict]:
     return rows
 
 
-def markdown(rows: list[dict]) -> str:
+def markdown(rows: list[dict], dim: int) -> str:
     findings = list(dict.fromkeys((o["run"], o["statement"]) for r in rows for o in r["outcomes"]))
     header = ["combination"] + [f"{run}: {statement}" for run, statement in findings] + ["all"]
     lines = [
@@ -214,7 +223,7 @@ def markdown(rows: list[dict]) -> str:
     return (
         "Each cell: whether the paper's finding holds, and by how much (the margin: how far "
         "into 'holds' the numbers are; negative, how far from it), from the final step of "
-        "the 2D paper runs at the shipped defaults.\n\n"
+        f"the {dim}D paper runs at the shipped defaults.\n\n"
         + "\n".join(lines)
         + "\n"
         + ("\n" + "\n".join(notes) + "\n" if notes else "")
@@ -233,7 +242,7 @@ def _midline_aligned(t: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return t, 1e3 * (h - np.interp(0.0, t, h))
 
 
-def figure(out: pathlib.Path, rows: list[dict], path: pathlib.Path) -> None:
+def figure(out: pathlib.Path, rows: list[dict], path: pathlib.Path, dim: int) -> None:
     """The final sagittal profiles, each against biological-only growth's (the plate,
     which biological-only growth does not have, against its own initial profile),
     both taken from the midline: what differs is the shape, not the length."""
@@ -242,9 +251,10 @@ def figure(out: pathlib.Path, rows: list[dict], path: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    bio = final_profile(out / BIOLOGICAL, run_config.load(BIOLOGICAL).steps)
-    fig, axes = plt.subplots(2, len(LOADED), figsize=(4 * len(LOADED), 6.5), squeeze=False)
-    for j, name in enumerate(LOADED):
+    bio = final_profile(out / BIOLOGICAL[dim], run_config.load(BIOLOGICAL[dim]).steps)
+    loaded = LOADED[dim]
+    fig, axes = plt.subplots(2, len(loaded), figsize=(4 * len(loaded), 6.5), squeeze=False)
+    for j, name in enumerate(loaded):
         for i, body in enumerate(("proximal", "distal")):
             ax = axes[i, j]
             plate = name.startswith("ball_and_socket") and body == "proximal"
@@ -270,8 +280,24 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--pivot", nargs="+", default=list(PIVOTS), choices=PIVOTS)
-    parser.add_argument("--direction", nargs="+", default=list(DIRECTIONS), choices=DIRECTIONS)
+    parser.add_argument("--dim", type=int, choices=(2, 3), default=2)
+    parser.add_argument(
+        "--pivot", nargs="+", default=None, choices=PIVOTS, help="default: all (3D: the shipped)"
+    )
+    parser.add_argument(
+        "--direction",
+        nargs="+",
+        default=None,
+        choices=DIRECTIONS,
+        help="default: all (3D: the shipped)",
+    )
+    parser.add_argument(
+        "--runs",
+        nargs="+",
+        default=None,
+        help="the loaded paper runs to make (default: all of the dimension's); the "
+        "others are read back where a combination has them",
+    )
     parser.add_argument("--stimulus", nargs="+", default=["signed"], choices=STIMULI)
     parser.add_argument("--support-band-mm", nargs="+", type=float, default=[0.0])
     parser.add_argument("--inhibition", nargs="+", default=["resorbs"], choices=INHIBITIONS)
@@ -279,26 +305,39 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
     )
-    parser.add_argument("--stem", default="interpretations-2d", help="the results' file name")
+    parser.add_argument(
+        "--stem", default=None, help="the results' file name (default: interpretations-<dim>d)"
+    )
     parser.add_argument(
         "--report-only", action="store_true", help="write the table of what is under --out"
     )
     args = parser.parse_args(argv)
+    dim = args.dim
+    names = LOADED[dim] if args.runs is None else tuple(args.runs)
+    unknown = sorted(set(names) - set(LOADED[dim]))
+    if unknown:
+        parser.error(f"--runs: {', '.join(unknown)} not among {' '.join(LOADED[dim])}")
+    # A 3D combination costs some tens of minutes a run here (docs/benchmarks.md): in 3D
+    # the kinematics default to the shipped reading, and only the growth readings vary.
+    shipped = models.Kinematics()
+    every = dim == 2
+    pivots = args.pivot or (list(PIVOTS) if every else [shipped.pivot])
+    directions = args.direction or (list(DIRECTIONS) if every else [shipped.direction])
     comm = MPI.COMM_WORLD
     if not args.report_only:
-        run_or_read(run_config.load(BIOLOGICAL), args.out / BIOLOGICAL, comm)
+        run_or_read(run_config.load(BIOLOGICAL[dim]), args.out / BIOLOGICAL[dim], comm)
         for values in itertools.product(
-            args.pivot, args.direction, args.stimulus, args.support_band_mm, args.inhibition
+            pivots, directions, args.stimulus, args.support_band_mm, args.inhibition
         ):
-            run_combination(dict(zip(KEYS, values)), args.out, comm)
+            run_combination(dict(zip(KEYS, values)), names, args.out, comm)
     if comm.rank == 0:
-        rows = table(args.out)
+        rows = table(args.out, dim)
         args.results.mkdir(parents=True, exist_ok=True)
-        stem = args.results / args.stem
+        stem = args.results / (args.stem or f"interpretations-{dim}d")
         stem.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
-        stem.with_suffix(".md").write_text(markdown(rows))
-        figure(args.out, rows, stem.with_suffix(".png"))
-        print(markdown(rows), flush=True)
+        stem.with_suffix(".md").write_text(markdown(rows, dim))
+        figure(args.out, rows, stem.with_suffix(".png"), dim)
+        print(markdown(rows, dim), flush=True)
 
 
 if __name__ == "__main__":

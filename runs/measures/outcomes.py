@@ -2,8 +2,9 @@
 
 Each outcome compares the last row of one run's metrics with its first, or
 with the last row of the biological-only run of the same dimension, and says
-whether the paper's statement holds. Depths are of the sagittal midline
-below the chord across one rudiment radius, um, positive convex; curvatures
+whether the paper's statement holds, with its margin. Depths are of the
+sagittal midline (the 3D paralysis's of the frontal one too) below the chord
+across one rudiment radius, um, positive convex; curvatures
 are the local fit at the midline, 1/mm, positive convex
 (runs/measures/profiles.py).
 
@@ -134,18 +135,22 @@ def assess(
         paralysed = runs.get(kinds.get(key))
         if paralysed is None or bio is None:
             continue
-        d = [depth(paralysed, b) for b in BODIES]
-        db = [depth(bio, b) for b in BODIES]
-        out.append(
-            Outcome(
-                kinds[key],
-                "both surfaces flatter than biological-only",
-                f"midline depth proximal {d[0]:.2f}, distal {d[1]:.2f} um against "
-                f"{db[0]:.2f}, {db[1]:.2f}",
-                min(db[0] - d[0], db[1] - d[1]),
-                "um",
+        # In 3D the paralysis is judged on the frontal midline too: the paper's
+        # flattening is of the surface, and the 3D run has both sections.
+        planes = [("", "")] + ([("_frontal", ", frontal midline")] if dim == 3 else [])
+        for plane, named in planes:
+            d = [final(paralysed, f"{b}{plane}_depth_um") for b in BODIES]
+            db = [final(bio, f"{b}{plane}_depth_um") for b in BODIES]
+            out.append(
+                Outcome(
+                    kinds[key],
+                    f"both surfaces flatter than biological-only{named}",
+                    f"midline depth proximal {d[0]:.2f}, distal {d[1]:.2f} um against "
+                    f"{db[0]:.2f}, {db[1]:.2f}",
+                    min(db[0] - d[0], db[1] - d[1]),
+                    "um",
+                )
             )
-        )
     return out
 
 
@@ -215,11 +220,16 @@ def outcome_numbers(
 
 
 def markdown(outcomes: list[Outcome]) -> str:
-    lines = ["| run | the paper | measured | holds |", "| --- | --- | --- | --- |"]
-    lines += [
-        f"| {o.run} | {o.statement} | {o.measured} | {'yes' if o.holds else '**no**'} |"
-        for o in outcomes
+    """The findings as a table, each with its margin: how far into "holds" the
+    numbers are (negative: how far from it), in um or as a ratio's excess."""
+    lines = [
+        "| run | the paper | measured | margin | holds |",
+        "| --- | --- | --- | --- | --- |",
     ]
+    for o in outcomes:
+        margin = f"{o.margin:+.3g}" + ("" if o.unit == "1" else f" {o.unit}")
+        holds = "yes" if o.holds else "**no**"
+        lines.append(f"| {o.run} | {o.statement} | {o.measured} | {margin} | {holds} |")
     return "\n".join(lines) + "\n"
 
 

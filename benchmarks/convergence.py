@@ -174,7 +174,8 @@ def run_case(
         last = config.steps if steps is None else min(steps, config.steps)
         record = None if records is None else records / case.name / f"{name}.csv"
         state = checkpoint.read_state(folder / "state.json")
-        kept = read_metrics(record) if record is not None else []
+        # Read on one rank: rank 0 rewrites a record while the others may be reading it.
+        kept = comm.bcast(read_metrics(record) if record is not None and comm.rank == 0 else [])
         if state is not None and state["completed_steps"] >= last:
             # Finished: read, not resumed, so that a study made before a change of
             # the shipped defaults (which its config.toml records) can be reported.

@@ -76,7 +76,9 @@ def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tm
     out, results = shared_tmp_path / "out", shared_tmp_path / "results"
     study = ["--dim", "2", "--levels", "1", "--sweep", "mesh", "--runs", "hinge-2d-share80"]
     study += ["--out", str(out), "--results", str(results)]
+    comm = MPI.COMM_WORLD
     main([*study, "--steps", "1"])
+    comm.barrier()  # rank 0 writes the records and tables after the others are done
     first = (results / "convergence-2d-mesh-steps1.json").read_text()
     case = results / "convergence-2d-runs" / "h0.125-n4-sub4"
     assert sorted(p.name for p in case.iterdir()) == [
@@ -85,11 +87,12 @@ def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tm
         "hinge-2d-share80.csv",
         "hinge-2d-share80.toml",
     ]
-    MPI.COMM_WORLD.barrier()
-    if MPI.COMM_WORLD.rank == 0:
+    comm.barrier()
+    if comm.rank == 0:
         shutil.rmtree(out)
-    MPI.COMM_WORLD.barrier()
+    comm.barrier()
     main([*study, "--steps", "1"])
+    comm.barrier()
     assert not out.exists()
     assert (results / "convergence-2d-mesh-steps1.json").read_text() == first
     # The hinge's record ends after its first step's last sub-step.

@@ -19,8 +19,9 @@ run whose poses a combination cannot press is not run, and the table says why
 
 Every finished combination found under OUT goes into
 benchmarks/results/interpretations-2d.md and .json (in 3D interpretations-3d.md
-and .json): one row per combination, one column per finding of the paper (runs/measures/outcomes.py), each cell the
-verdict with its margin. Its .png draws the final sagittal
+and .json): one row per combination, one column per finding of the paper
+(runs/measures/outcomes.py), each cell the verdict with its margin. Its .png
+draws the final sagittal
 profile of each run of each combination against biological-only growth (its
 outward height minus biological-only's, um, along the section). `--stem`
 names the three files otherwise, so that a study of a few combinations, in an

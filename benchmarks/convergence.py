@@ -17,7 +17,8 @@ then judged against the finest case that has it.
 
 `--list` prints the names of the study's cases; `--cases NAME ...` runs only
 those, so that a study can be one job a case and run on a cluster
-(docs/cluster.md), and a last job without it gathers the tables.
+(docs/cluster.md); the other cases are read back where they have finished, so
+that every job's tables are of the whole study as far as it has gone.
 
 `--steps N` compares the cases over the first N growth steps only, where a
 whole run at the finest level would take more than a session (the 3D mesh
@@ -146,7 +147,8 @@ def run_case(
     names: list[str] | None = None,
     steps: int | None = None,
     records: pathlib.Path | None = None,
-) -> dict:
+    read_only: bool = False,
+) -> dict | None:
     """Run the paper runs `names` of `dim` (default: every one) at `case`, resuming, and
     biological-only growth, which the changes are taken from; the other runs are read
     back where they have finished. Their outcome numbers.
@@ -162,9 +164,12 @@ def run_case(
             <case>/<run>.csv (its configuration as <run>.toml), and where a run
             whose own folder is gone (a new machine, a cleaned `out`) is read back
             from: a study of many sessions goes on from its records.
+        read_only: run nothing; read back what has finished (a case that another
+            job runs, --cases).
 
     Returns:
-        The case's outcome numbers, verdicts, sub-steps and seconds.
+        The case's outcome numbers, verdicts, sub-steps and seconds; None for a
+        read-only case of which nothing has finished.
     """
     rows, seconds, stopped = {}, {}, {}
     wanted = RUNS[dim] if names is None else [RUNS[dim][0], *names]
@@ -182,7 +187,7 @@ def run_case(
             found = read_metrics(folder / "metrics.csv")
         elif reached(kept, last):
             found = kept
-        elif name not in wanted:
+        elif read_only or name not in wanted:
             continue
         else:
             try:
@@ -205,6 +210,8 @@ def run_case(
         seconds[name] = sum(float(r["wall_s"]) for r in rows[name][1:])
         if comm.rank == 0:
             print(f"[convergence] {case.name} {name}: {seconds[name]:.0f} s", flush=True)
+    if read_only and not rows:
+        return None
     numbers = outcome_numbers(rows, dim)
     verdicts = {f"{o.run}: {o.statement}": o.holds for o in assess(rows, dim, suffix="-share80")}
     return {
@@ -440,7 +447,7 @@ def main(argv=None) -> None:
         nargs="+",
         default=None,
         help="run only these cases (names as --list gives them), one cluster job each "
-        "(docs/cluster.md); the tables are then of these cases",
+        "(docs/cluster.md); the others are read back where they have finished",
     )
     parser.add_argument(
         "--steps",
@@ -480,17 +487,20 @@ def main(argv=None) -> None:
     unknown = sorted(set(args.cases or ()) - set(names))
     if unknown:
         raise SystemExit(f"--cases: {', '.join(unknown)} not among this study's: {' '.join(names)}")
-    if args.cases:
-        todo = [c for c in todo if c.name in args.cases]
     # Each finished run's metrics, kept with the results, so that a study longer than
     # a session (or than a machine's `out`) resumes from what it committed.
     records = args.results / f"convergence-{args.dim}d-runs"
     done = {}
     for case in todo:
         if case.name not in done:
+            # A job of some cases only still writes the tables of the whole study as
+            # far as it has finished: the other cases are read back, never run, so
+            # that the last job to end leaves the tables complete.
+            read_only = args.cases is not None and case.name not in args.cases
             done[case.name] = run_case(
-                case, args.dim, args.out, comm, args.runs, args.steps, records
+                case, args.dim, args.out, comm, args.runs, args.steps, records, read_only
             )
+    done = {name: result for name, result in done.items() if result is not None}
     meshes = [done[c.name] for c in mesh_cases if c.name in done and args.sweep != "substeps"]
     steps = [done[c.name] for c in step_cases if c.name in done and args.sweep != "mesh"]
     if comm.rank == 0:

@@ -1,6 +1,7 @@
 """benchmarks/convergence.py's judgement of a sweep: the observed order, the 5 % test
 and a sweep whose finest case ran only some of the runs."""
 
+import json
 import math
 
 import pytest
@@ -63,10 +64,14 @@ def test_the_cases_are_listed_and_a_case_not_among_them_is_refused(capsys):
 
 
 def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tmp_path):
-    """A study longer than a session resumes from the metrics it committed: run the
-    coarsest 2D hinge (and biological-only growth) for one step, delete the runs,
-    and the same study gives the same numbers from its records without running
-    again."""
+    """A study longer than a session resumes from the metrics it committed, and a
+    cluster job of one case (--cases) writes the tables of every finished case.
+
+    Run the coarsest 2D hinge (and biological-only growth) for one step as the job
+    of that case: the second level is not run. Delete the runs, and the same job
+    gives the same numbers from its records without running again. A job of the
+    second level then reads the first back (it does not run it) and its tables are
+    of both levels, not of its own case only."""
     import shutil
 
     from mpi4py import MPI
@@ -74,12 +79,19 @@ def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tm
     from benchmarks.convergence import main
 
     out, results = shared_tmp_path / "out", shared_tmp_path / "results"
-    study = ["--dim", "2", "--levels", "1", "--sweep", "mesh", "--runs", "hinge-2d-share80"]
-    study += ["--out", str(out), "--results", str(results)]
+    study = ["--dim", "2", "--levels", "2", "--sweep", "mesh", "--runs", "hinge-2d-share80"]
+    study += ["--out", str(out), "--results", str(results), "--steps", "1"]
     comm = MPI.COMM_WORLD
-    main([*study, "--steps", "1"])
-    comm.barrier()  # rank 0 writes the records and tables after the others are done
-    first = (results / "convergence-2d-mesh-steps1.json").read_text()
+    table = results / "convergence-2d-mesh-steps1.json"
+
+    def cases_in_table():
+        comm.barrier()  # rank 0 writes the records and tables after the others are done
+        return [c["case"] for c in json.loads(table.read_text())["mesh_levels"]]
+
+    main([*study, "--cases", "h0.125-n4-sub4"])
+    assert cases_in_table() == ["h0.125-n4-sub4"]
+    assert not (out / "h0.0625-n8-sub4").exists()
+    first = table.read_text()
     case = results / "convergence-2d-runs" / "h0.125-n4-sub4"
     assert sorted(p.name for p in case.iterdir()) == [
         "biological-2d.csv",
@@ -91,10 +103,13 @@ def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tm
     if comm.rank == 0:
         shutil.rmtree(out)
     comm.barrier()
-    main([*study, "--steps", "1"])
+    main([*study, "--cases", "h0.125-n4-sub4"])
     comm.barrier()
     assert not out.exists()
-    assert (results / "convergence-2d-mesh-steps1.json").read_text() == first
+    assert table.read_text() == first
     # The hinge's record ends after its first step's last sub-step.
     hinge = (case / "hinge-2d-share80.csv").read_text().splitlines()
     assert [line.split(",")[2] for line in hinge[1:]][-1] == "1"
+    main([*study, "--cases", "h0.0625-n8-sub4"])
+    assert cases_in_table() == ["h0.125-n4-sub4", "h0.0625-n8-sub4"]
+    assert not (out / "h0.125-n4-sub4").exists()

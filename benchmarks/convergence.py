@@ -245,7 +245,8 @@ def summarise(sweep: list[dict]) -> dict:
     finest, the observed order, and whether each value is within 5 % of the
     finest (or of the absolute floor of its unit) with the same sign. A case that
     ran only some of the runs (--runs) leaves the others' numbers out: each number
-    is judged against the finest case that has it."""
+    is judged against the finest case that has it, and each verdict by the two
+    finest cases that have it."""
     keys = dict.fromkeys(k for c in sweep for k in c["numbers"])
     out = {}
     for key in keys:
@@ -268,6 +269,9 @@ def summarise(sweep: list[dict]) -> dict:
             "order": observed_order(present),
             "within_5pc": close,
         }
+    # A verdict stands when the two finest cases that have it agree; one that flips
+    # between them, or that only one case has (a run not yet run at the others), is
+    # unresolved: a single case says nothing of how it moves.
     verdicts = {}
     for key in dict.fromkeys(k for c in sweep for k in c["verdicts"]):
         held = [c["verdicts"].get(key) for c in sweep]
@@ -275,7 +279,7 @@ def summarise(sweep: list[dict]) -> dict:
         verdicts[key] = {
             "holds": held,
             "verdict": "unresolved"
-            if len(set(last_two)) > 1
+            if len(last_two) < 2 or len(set(last_two)) > 1
             else ("holds" if last_two[-1] else "does not hold"),
         }
     return {"numbers": out, "verdicts": verdicts}

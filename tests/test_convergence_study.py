@@ -47,6 +47,21 @@ def test_a_verdict_that_flips_between_the_two_finest_is_unresolved():
     assert summarise(sweep)["verdicts"]["v"]["verdict"] == "unresolved"
 
 
+def test_a_verdict_that_one_case_only_has_is_unresolved():
+    """The ball and socket run at the coarsest level only: its verdict has nothing to
+    be compared with and is unresolved, while the hinge's, at all three, stands; the
+    two finest cases that have a verdict judge it, wherever they are in the sweep."""
+    sweep = [
+        case({}, {"ball": True, "hinge": True, "paralysis": True}),
+        case({}, {"hinge": True, "paralysis": True}),
+        case({}, {"hinge": True}),
+    ]
+    verdicts = summarise(sweep)["verdicts"]
+    assert verdicts["ball"]["verdict"] == "unresolved"
+    assert verdicts["hinge"]["verdict"] == "holds"
+    assert verdicts["paralysis"]["verdict"] == "holds"
+
+
 def test_the_cases_are_listed_and_a_case_not_among_them_is_refused(capsys):
     """A cluster job names its case (docs/cluster.md): the names --list prints are
     the mesh levels then the sub-step counts, and an unknown one stops the study

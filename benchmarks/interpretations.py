@@ -10,22 +10,30 @@ except the stimulus, "signed", the support band, 0, and inhibition,
 "resorbs"; in 3D the pivot and direction default to the shipped reading,
 a 3D run costing tens of minutes) runs every paper run of the dimension
 (or those of `--runs`) at the shipped defaults (docs/convergence.md) into
-OUT/<combination>/<run>/, resuming; a finished one is read back. The
+OUT/<combination>/<run>/, resuming; a kept one (below) is read back. The
 biological-only run, which no reading changes, runs once, into
 OUT/biological-<dim>d/, and a run that a combination leaves as another left
-it (the aligned paralysis under every pivot, say) is linked to that one. A
+it (the aligned paralysis under every pivot, say) is copied from that one. A
 run whose poses a combination cannot press is not run, and the table says why
 (models.layout.first_touch).
 
-Every finished combination found under OUT goes into
-benchmarks/results/interpretations-2d.md and .json (in 3D interpretations-3d.md
-and .json): one row per combination, one column per finding of the paper
-(runs/measures/outcomes.py), each cell the verdict with its margin. Its .png
-draws the final sagittal
-profile of each run of each combination against biological-only growth (its
-outward height minus biological-only's, um, along the section). `--stem`
-names the three files otherwise, so that a study of a few combinations, in an
-OUT of its own, does not replace the committed table.
+What the table and the figure read of each finished run (its metrics,
+configuration, state, signature and first and last profiles, some tens of kB)
+is kept in benchmarks/results/interpretations-<dim>d-runs/<combination>/<run>/,
+which is committed: a run kept there is read back and not run again, so that
+a study longer than a session, or on a machine whose OUT is gone, goes on where
+it stopped and never loses a finished run.
+
+Every kept combination goes into benchmarks/results/interpretations-2d.md and
+.json (in 3D interpretations-3d.md and .json): one row per combination, one
+column per finding of the paper (runs/measures/outcomes.py), each cell the
+verdict with its margin. Its .png draws the final sagittal profile of each run
+of each combination against biological-only growth (its outward height minus
+biological-only's, um, along the section). What the table written before says
+of a run that is not kept (made before runs were kept) is carried on, marked
+†, until the run is made again. `--stem` names the three files
+and the folder of kept runs otherwise, so that a study of a few combinations
+does not replace the committed table.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ import argparse
 import itertools
 import json
 import pathlib
+import shutil
 
 import numpy as np
 from mpi4py import MPI
@@ -44,7 +53,7 @@ from models.layout import load_direction
 from models.parameters import DIRECTIONS, PIVOTS
 from runs import checkpoint
 from runs import config as run_config
-from runs.batch import finished, run_or_read
+from runs.batch import finished, most_substeps, run_or_read
 from runs.measures.outcomes import assess
 from runs.metrics import read_metrics, read_profile
 from runs.simulate import RunError
@@ -94,61 +103,113 @@ def signature(config: run_config.RunConfig) -> str:
     return json.dumps({"poses": poses, "growth": growth}, sort_keys=True)
 
 
-def same_run_elsewhere(out: pathlib.Path, name: str, config: run_config.RunConfig):
-    """A finished run of `name` under another combination with the same signature, or None."""
+# -- What is kept of a run ----------------------------------------------------------------
+
+KEPT_FILES = ("metrics.csv", "config.toml", "state.json", "signature.json")
+
+
+def keep(run: pathlib.Path, kept: pathlib.Path, steps: int) -> None:
+    """Copy what the table and the figure read of the finished run in `run` to `kept`:
+    its metrics, configuration, state and signature, and its sagittal profiles of
+    step 0 (the plate is drawn against its own) and of its last step, `steps`."""
+    (kept / "profiles").mkdir(parents=True, exist_ok=True)
+    for name in KEPT_FILES:
+        if (run / name).is_file():
+            shutil.copyfile(run / name, kept / name)
+    for step in (0, steps):
+        profile = pathlib.Path("profiles") / f"step-{step:04d}.csv"
+        shutil.copyfile(run / profile, kept / profile)
+
+
+def same_run_elsewhere(kept: pathlib.Path, name: str, config: run_config.RunConfig):
+    """A kept run of `name` under another combination with the same signature, or None."""
     mine = signature(config)
-    for folder in sorted(out.glob(f"*/{name}")):
+    for folder in sorted(kept.glob(f"*/{name}")):
         recorded = folder / "signature.json"
-        if not folder.is_symlink() and recorded.is_file() and recorded.read_text() == mine:
-            if finished(folder, config):
-                return folder
+        if recorded.is_file() and recorded.read_text() == mine and finished(folder, config):
+            return folder
     return None
 
 
+def substeps_note(config: run_config.RunConfig, rows: list[dict]) -> str | None:
+    """What a fixed-step run says of its sub-steps when some step took more than the
+    configured number (shortened to growth.max_strain_increment), else None."""
+    substeps = most_substeps(rows)
+    if config.growth.integrator == "fixed" and substeps != config.growth.substeps:
+        return (
+            f"took up to {substeps} sub-steps a step (growth.substeps = "
+            f"{config.growth.substeps}, shortened to growth.max_strain_increment)"
+        )
+    return None
+
+
+def _read_json(path: pathlib.Path) -> dict:
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
 def run_combination(
-    readings: dict, names: tuple[str, ...], out: pathlib.Path, comm: MPI.Comm
+    readings: dict,
+    names: tuple[str, ...],
+    out: pathlib.Path,
+    kept: pathlib.Path,
+    comm: MPI.Comm,
 ) -> None:
-    """The loaded paper runs `names` under `readings`; what stopped one goes to
-    skipped.json. A run another combination has already made (the same signature) is
-    linked, not rerun."""
-    folder = out / combination_name(readings)
-    skipped, notes = {}, {}
+    """The loaded paper runs `names` under `readings`, each run in out/ and then kept
+    in kept/ (keep); what stopped one goes to the combination's skipped.json there. A
+    run already kept is read back, and one that another combination has kept (the
+    same signature) is copied from it: neither is run again.
+
+    Args:
+        readings: the value of each of KEYS.
+        names: the loaded paper runs to make.
+        out: where the runs run (and resume), out/<combination>/<run>/.
+        kept: the kept runs, kept/<combination>/<run>/.
+        comm: the ranks.
+    """
+    name_of = combination_name(readings)
+    folder, record = out / name_of, kept / name_of
+    # What earlier calls kept of this combination stays: a call may make some runs only.
+    skipped, notes = _read_json(record / "skipped.json"), _read_json(record / "notes.json")
     for name in names:
         try:
             config = run_config.with_options(run_config.load(name), readings)
         except run_config.ConfigError as error:
             skipped[name] = str(error)
             continue
-        target = folder / name
-        # Decided on one rank: another would see the link rank 0 has just made.
-        twin = same_run_elsewhere(out, name, config) if not target.exists() else None
-        twin = comm.bcast(twin if comm.rank == 0 else None, root=0)
-        if twin is not None:
-            if comm.rank == 0:
-                folder.mkdir(parents=True, exist_ok=True)
-                target.symlink_to(pathlib.Path("..") / twin.parent.name / name)
+        skipped.pop(name, None)
+        target, kept_run = folder / name, record / name
+        status = "kept"
+        if not finished(kept_run, config):
+            # Decided on one rank, which alone writes the kept runs.
+            twin = same_run_elsewhere(kept, name, config) if comm.rank == 0 else None
+            twin = comm.bcast(twin, root=0)
+            try:
+                if twin is None:
+                    run_or_read(config, target, comm)
+                    source, status = target, "done"
+                else:
+                    source, status = twin, f"as {twin.parent.name}"
+                if comm.rank == 0:
+                    if twin is None:
+                        (target / "signature.json").write_text(signature(config))
+                    keep(source, kept_run, config.steps)
+            except RunError as error:
+                skipped[name] = status = str(error)
             comm.barrier()
-            continue
-        try:
-            _, substeps = run_or_read(config, target, comm)
-            if comm.rank == 0:
-                (target / "signature.json").write_text(signature(config))
-            if config.growth.integrator == "fixed" and substeps != config.growth.substeps:
-                notes[name] = (
-                    f"took up to {substeps} sub-steps a step (growth.substeps = "
-                    f"{config.growth.substeps}, shortened to growth.max_strain_increment)"
-                )
-        except RunError as error:
-            skipped[name] = str(error)
+        if name not in skipped:
+            note = substeps_note(config, read_metrics(kept_run / "metrics.csv"))
+            if note is None:
+                notes.pop(name, None)
+            else:
+                notes[name] = note
         if comm.rank == 0:
-            print(
-                f"[interpretations] {folder.name} {name}: {skipped.get(name, 'done')}", flush=True
-            )
+            print(f"[interpretations] {name_of} {name}: {status}", flush=True)
     if comm.rank == 0:
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / "readings.json").write_text(json.dumps(readings, indent=1) + "\n")
-        (folder / "skipped.json").write_text(json.dumps(skipped, indent=1) + "\n")
-        (folder / "notes.json").write_text(json.dumps(notes, indent=1) + "\n")
+        record.mkdir(parents=True, exist_ok=True)
+        (record / "readings.json").write_text(json.dumps(readings, indent=1) + "\n")
+        (record / "skipped.json").write_text(json.dumps(skipped, indent=1) + "\n")
+        (record / "notes.json").write_text(json.dumps(notes, indent=1) + "\n")
+    comm.barrier()
 
 
 # -- The table and the figure ---------------------------------------------------------------
@@ -164,7 +225,7 @@ def finished_runs(folder: pathlib.Path, dim: int) -> dict[str, list[dict]]:
 
 
 def table(out: pathlib.Path, dim: int) -> list[dict]:
-    """One entry per finished combination under `out`: its readings, verdicts and skips."""
+    """One entry per combination kept under `out`: its readings, verdicts and skips."""
     bio = read_metrics(out / BIOLOGICAL[dim] / "metrics.csv")
     rows = []
     for folder in sorted(p for p in out.iterdir() if (p / "readings.json").is_file()):
@@ -195,6 +256,35 @@ def table(out: pathlib.Path, dim: int) -> list[dict]:
     return rows
 
 
+def carried_over(rows: list[dict], earlier: list[dict]) -> list[dict]:
+    """The table of the kept runs, `rows`, with what an earlier table (the committed
+    one) says of the runs that no kept run replaces: those made before runs were
+    kept, whose folders are gone. Each such run is named in its row's "not_kept", so
+    that a result once written is never lost and never taken for a kept one.
+
+    Args:
+        rows: the table of the kept runs (table).
+        earlier: the rows of the table written before, or [].
+
+    Returns:
+        The rows of both, by combination.
+    """
+    by = {r["combination"]: {**r, "not_kept": []} for r in rows}
+    for old in earlier:
+        fresh = {"outcomes": [], "skipped": {}, "notes": {}, "not_kept": []}
+        row = by.setdefault(old["combination"], {**old, **fresh})
+        made = {o["run"] for o in row["outcomes"]} | set(row["skipped"])
+        for run in dict.fromkeys([o["run"] for o in old["outcomes"]] + list(old["skipped"])):
+            if run in made:
+                continue
+            row["outcomes"] += [o for o in old["outcomes"] if o["run"] == run]
+            for part in ("skipped", "notes"):
+                if run in old.get(part, {}):
+                    row[part][run] = old[part][run]
+            row["not_kept"].append(run)
+    return [by[name] for name in sorted(by)]
+
+
 def markdown(rows: list[dict], dim: int) -> str:
     findings = list(dict.fromkeys((o["run"], o["statement"]) for r in rows for o in r["outcomes"]))
     header = ["combination"] + [f"{run}: {statement}" for run, statement in findings] + ["all"]
@@ -211,7 +301,10 @@ def markdown(rows: list[dict], dim: int) -> str:
                 cells.append("n/a" if f[0] in r["skipped"] else "-")
             else:
                 unit = "" if o["unit"] == "1" else f" {o['unit']}"
-                cells.append(f"{'yes' if o['holds'] else '**no**'} ({o['margin']:+.3g}{unit})")
+                mark = " †" if f[0] in r.get("not_kept", ()) else ""
+                cells.append(
+                    f"{'yes' if o['holds'] else '**no**'} ({o['margin']:+.3g}{unit}){mark}"
+                )
         every = all(o["holds"] for o in r["outcomes"]) and not r["skipped"]
         lines.append(
             f"| {r['combination']} | " + " | ".join(cells) + f" | {'yes' if every else 'no'} |"
@@ -221,6 +314,12 @@ def markdown(rows: list[dict], dim: int) -> str:
         for r in rows
         for name, why in r["skipped"].items()
     ] + [f"- {r['combination']}, {name}: {note}" for r in rows for name, note in r["notes"].items()]
+    if any(r.get("not_kept") for r in rows):
+        notes.append(
+            "- †: from the table written before, of a run made before the runs were kept "
+            "(benchmarks/interpretations.py): not in the figure, carried on until the "
+            "run is made again"
+        )
     return (
         "Each cell: whether the paper's finding holds, and by how much (the margin: how far "
         "into 'holds' the numbers are; negative, how far from it), from the final step of "
@@ -271,7 +370,10 @@ def figure(out: pathlib.Path, rows: list[dict], path: pathlib.Path, dim: int) ->
             ax.set_xlabel("t (mm)")
             reference = "initial" if plate else "biological-only"
             ax.set_ylabel(f"height from midline - {reference} (um)", fontsize=8)
-    axes[0, 0].legend(fontsize=6)
+    # On the first panel that has a curve (a study of some runs leaves the others empty).
+    drawn = [ax for ax in axes.flat if ax.get_legend_handles_labels()[0]]
+    if drawn:
+        drawn[0].legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -307,10 +409,13 @@ def main(argv=None) -> None:
         "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
     )
     parser.add_argument(
-        "--stem", default=None, help="the results' file name (default: interpretations-<dim>d)"
+        "--stem",
+        default=None,
+        help="the results' file name, and that of their kept runs' folder, STEM-runs "
+        "(default: interpretations-<dim>d)",
     )
     parser.add_argument(
-        "--report-only", action="store_true", help="write the table of what is under --out"
+        "--report-only", action="store_true", help="write the table of the kept runs"
     )
     args = parser.parse_args(argv)
     dim = args.dim
@@ -325,19 +430,34 @@ def main(argv=None) -> None:
     pivots = args.pivot or (list(PIVOTS) if every else [shipped.pivot])
     directions = args.direction or (list(DIRECTIONS) if every else [shipped.direction])
     comm = MPI.COMM_WORLD
+    stem = args.results / (args.stem or f"interpretations-{dim}d")
+    kept = stem.with_name(stem.name + "-runs")
     if not args.report_only:
-        run_or_read(run_config.load(BIOLOGICAL[dim]), args.out / BIOLOGICAL[dim], comm)
+        bio, bio_name = run_config.load(BIOLOGICAL[dim]), BIOLOGICAL[dim]
+        if not finished(kept / bio_name, bio):
+            run_or_read(bio, args.out / bio_name, comm)
+            if comm.rank == 0:
+                keep(args.out / bio_name, kept / bio_name, bio.steps)
+            comm.barrier()
         for values in itertools.product(
             pivots, directions, args.stimulus, args.support_band_mm, args.inhibition
         ):
-            run_combination(dict(zip(KEYS, values)), names, args.out, comm)
+            run_combination(dict(zip(KEYS, values)), names, args.out, kept, comm)
     if comm.rank == 0:
-        rows = table(args.out, dim)
-        args.results.mkdir(parents=True, exist_ok=True)
-        stem = args.results / (args.stem or f"interpretations-{dim}d")
+        stem.parent.mkdir(parents=True, exist_ok=True)
+        earlier = stem.with_suffix(".json")
+        any_kept = (kept / BIOLOGICAL[dim] / "metrics.csv").is_file()
+        rows = carried_over(
+            table(kept, dim) if any_kept else [],
+            json.loads(earlier.read_text()) if earlier.is_file() else [],
+        )
         stem.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
         stem.with_suffix(".md").write_text(markdown(rows, dim))
-        figure(args.out, rows, stem.with_suffix(".png"), dim)
+        if any_kept:
+            figure(kept, rows, stem.with_suffix(".png"), dim)
+        else:
+            # Nothing kept to draw: the figure written before, of the runs then made, stays.
+            print(f"no runs kept in {kept}: {stem.with_suffix('.png')} left as it was")
         print(markdown(rows, dim), flush=True)
 
 

@@ -287,6 +287,9 @@ def carried_over(rows: list[dict], earlier: list[dict]) -> list[dict]:
 
 def markdown(rows: list[dict], dim: int) -> str:
     findings = list(dict.fromkeys((o["run"], o["statement"]) for r in rows for o in r["outcomes"]))
+    # In the order of the runs, whichever row came first (kept rows come before carried ones).
+    order = [BIOLOGICAL[dim], *LOADED[dim]]
+    findings.sort(key=lambda f: order.index(f[0]) if f[0] in order else len(order))
     header = ["combination"] + [f"{run}: {statement}" for run, statement in findings] + ["all"]
     lines = [
         "| " + " | ".join(header) + " |",

@@ -179,8 +179,10 @@ def run_combination(
         skipped.pop(name, None)
         target, kept_run = folder / name, record / name
         status = "kept"
-        if not finished(kept_run, config):
-            # Decided on one rank, which alone writes the kept runs.
+        # Decided on rank 0, which alone writes the kept runs: a rank that looked later
+        # could find the run rank 0 has just kept, and leave the others in a collective.
+        done = comm.bcast(finished(kept_run, config) if comm.rank == 0 else None, root=0)
+        if not done:
             twin = same_run_elsewhere(kept, name, config) if comm.rank == 0 else None
             twin = comm.bcast(twin, root=0)
             try:
@@ -437,7 +439,7 @@ def main(argv=None) -> None:
     kept = stem.with_name(stem.name + "-runs")
     if not args.report_only:
         bio, bio_name = run_config.load(BIOLOGICAL[dim]), BIOLOGICAL[dim]
-        if not finished(kept / bio_name, bio):
+        if not comm.bcast(finished(kept / bio_name, bio) if comm.rank == 0 else None, root=0):
             run_or_read(bio, args.out / bio_name, comm)
             if comm.rank == 0:
                 keep(args.out / bio_name, kept / bio_name, bio.steps)

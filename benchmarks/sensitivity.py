@@ -11,7 +11,9 @@ runs/measures/outcomes.py (every midline depth's change from biological-only
 growth at the same value, and the hinge's posterior/anterior growth ratio less
 1) and the paper's verdicts, and judges the analysis's statement. The table goes to
 benchmarks/results/sensitivity-2d.md and .json, and each analysis's alone
-to sensitivity-2d-<name>.md.
+to sensitivity-2d-<name>.md. With --only, the other analyses of the table stay
+as the results file had them (where the sweep file still defines them the same
+way), so that running one analysis does not drop the others from the table.
 """
 
 from __future__ import annotations
@@ -133,6 +135,43 @@ def judge(analysis: dict, per_value: list[dict]) -> tuple[bool, str]:
     )
 
 
+# What defines an analysis's result: a carried one must match the sweep file in each.
+DEFINITION = (
+    "statement",
+    "runs",
+    "reference",
+    "option",
+    "values",
+    "judge",
+    "relative",
+    "every_number",
+)
+
+
+def merged(analyses: list[dict], fresh: list[dict], previous: list[dict]) -> list[dict]:
+    """The table's analyses: the ones just run, and the others as a results file had them.
+
+    Args:
+        analyses: every analysis of the sweep file, in its order.
+        fresh: the results of the analyses just run.
+        previous: the results file's analyses (empty where there is none).
+
+    Returns:
+        One result per analysis of the sweep file that was run now or before, in
+        the sweep file's order; one from before only where the sweep file still
+        defines it as it did then, so that a changed analysis is not carried on.
+    """
+    new = {r["name"]: r for r in fresh}
+    old = {r["name"]: r for r in previous}
+    out = []
+    for a in analyses:
+        if a["name"] in new:
+            out.append(new[a["name"]])
+        elif a["name"] in old and all(old[a["name"]].get(k) == a.get(k) for k in DEFINITION):
+            out.append(old[a["name"]])
+    return out
+
+
 def markdown(results: list[dict]) -> str:
     lines = []
     for r in results:
@@ -199,15 +238,18 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     analyses = load_analyses(args.file)
-    if args.only:
-        analyses = [a for a in analyses if a["name"] in args.only]
-    results = [sweep(a, args.out, comm) for a in analyses]
+    chosen = [a for a in analyses if not args.only or a["name"] in args.only]
+    fresh = [sweep(a, args.out, comm) for a in chosen]
     if comm.rank == 0:
         args.results.mkdir(parents=True, exist_ok=True)
         stem = args.results / "sensitivity-2d"
+        previous = stem.with_suffix(".json")
+        results = merged(
+            analyses, fresh, json.loads(previous.read_text()) if previous.exists() else []
+        )
         stem.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
         stem.with_suffix(".md").write_text(markdown(results))
-        for r in results:  # one page's worth each, for the docs that discuss one analysis
+        for r in fresh:  # one page's worth each, for the docs that discuss one analysis
             (args.results / f"sensitivity-2d-{r['name']}.md").write_text(markdown([r]))
         print(markdown(results), flush=True)
 

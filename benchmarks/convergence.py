@@ -271,17 +271,20 @@ def summarise(sweep: list[dict]) -> dict:
         }
     # A verdict stands when the two finest cases that have it agree; one that flips
     # between them, or that only one case has (a run not yet run at the others), is
-    # unresolved: a single case says nothing of how it moves.
+    # unresolved: a single case says nothing of how it moves. One that the sweep's
+    # finest case lacks is said to stand below it only, since the others' verdicts
+    # are of the finest two.
     verdicts = {}
     for key in dict.fromkeys(k for c in sweep for k in c["verdicts"]):
         held = [c["verdicts"].get(key) for c in sweep]
         last_two = [h for h in held if h is not None][-2:]
-        verdicts[key] = {
-            "holds": held,
-            "verdict": "unresolved"
-            if len(last_two) < 2 or len(set(last_two)) > 1
-            else ("holds" if last_two[-1] else "does not hold"),
-        }
+        if len(last_two) < 2 or len(set(last_two)) > 1:
+            verdict = "unresolved"
+        else:
+            verdict = "holds" if last_two[-1] else "does not hold"
+            if held[-1] is None:
+                verdict += ", the finest level not run"
+        verdicts[key] = {"holds": held, "verdict": verdict}
     return {"numbers": out, "verdicts": verdicts}
 
 

@@ -50,7 +50,8 @@ def test_a_verdict_that_flips_between_the_two_finest_is_unresolved():
 def test_a_verdict_that_one_case_only_has_is_unresolved():
     """The ball and socket run at the coarsest level only: its verdict has nothing to
     be compared with and is unresolved, while the hinge's, at all three, stands; the
-    two finest cases that have a verdict judge it, wherever they are in the sweep."""
+    two finest cases that have a verdict judge it, wherever they are in the sweep,
+    and a verdict the finest case lacks says so."""
     sweep = [
         case({}, {"ball": True, "hinge": True, "paralysis": True}),
         case({}, {"hinge": True, "paralysis": True}),
@@ -59,7 +60,7 @@ def test_a_verdict_that_one_case_only_has_is_unresolved():
     verdicts = summarise(sweep)["verdicts"]
     assert verdicts["ball"]["verdict"] == "unresolved"
     assert verdicts["hinge"]["verdict"] == "holds"
-    assert verdicts["paralysis"]["verdict"] == "holds"
+    assert verdicts["paralysis"]["verdict"] == "holds, the finest level not run"
 
 
 def test_the_cases_are_listed_and_a_case_not_among_them_is_refused(capsys):

@@ -356,30 +356,45 @@ def figure(out: pathlib.Path, rows: list[dict], path: pathlib.Path, dim: int) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    def drawn(r: dict, name: str) -> bool:
+        return name not in r["skipped"] and (out / r["combination"] / name / "profiles").is_dir()
+
     bio = final_profile(out / BIOLOGICAL[dim], run_config.load(BIOLOGICAL[dim]).steps)
-    loaded = LOADED[dim]
+    # A column per run that some combination has profiles of: a study of some runs
+    # draws those, not empty panels for the others.
+    loaded = [name for name in LOADED[dim] if any(drawn(r, name) for r in rows)]
+    if not loaded:
+        return
     fig, axes = plt.subplots(2, len(loaded), figsize=(4 * len(loaded), 6.5), squeeze=False)
     for j, name in enumerate(loaded):
         for i, body in enumerate(("proximal", "distal")):
             ax = axes[i, j]
             plate = name.startswith("ball_and_socket") and body == "proximal"
-            for r in rows:
-                folder = out / r["combination"] / name
-                if name in r["skipped"] or not (folder / "profiles").is_dir():
+            for k, r in enumerate(rows):
+                if not drawn(r, name):
                     continue
+                folder = out / r["combination"] / name
                 t, h = _midline_aligned(*final_profile(folder, run_config.load(name).steps)[body])
                 tb, hb = _midline_aligned(*(final_profile(folder, 0) if plate else bio)[body])
-                ax.plot(t, h - np.interp(t, tb, hb), lw=1, label=r["combination"])
+                # A colour per combination, the same in every panel whichever it lacks.
+                ax.plot(
+                    t,
+                    h - np.interp(t, tb, hb),
+                    lw=1,
+                    color=plt.get_cmap("tab20")(k % 20),
+                    label=r["combination"],
+                )
             ax.axhline(0.0, color="k", lw=0.8)
             ax.set_title(f"{name}: {body}", fontsize=9)
             ax.set_xlabel("t (mm)")
             reference = "initial" if plate else "biological-only"
             ax.set_ylabel(f"height from midline - {reference} (um)", fontsize=8)
-    # On the first panel that has a curve (a study of some runs leaves the others empty).
-    drawn = [ax for ax in axes.flat if ax.get_legend_handles_labels()[0]]
-    if drawn:
-        drawn[0].legend(fontsize=6)
-    fig.tight_layout()
+    labelled = {}  # one legend entry per combination, from whichever panel has it
+    for ax in axes.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            labelled.setdefault(label, handle)
+    fig.legend(list(labelled.values()), list(labelled), fontsize=7, loc="lower center", ncol=3)
+    fig.tight_layout(rect=(0, 0.04 + 0.025 * (len(labelled) // 3), 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

@@ -121,6 +121,13 @@ def keep(run: pathlib.Path, kept: pathlib.Path, steps: int) -> None:
         shutil.copyfile(run / profile, kept / profile)
 
 
+def kept_already(kept_run: pathlib.Path, config: run_config.RunConfig, comm: MPI.Comm) -> bool:
+    """Whether `kept_run` holds the finished run, decided on rank 0, which alone writes
+    the kept runs, and broadcast: a rank that looked later could find the run rank 0
+    has just kept, and leave the others in a collective."""
+    return comm.bcast(finished(kept_run, config) if comm.rank == 0 else None, root=0)
+
+
 def same_run_elsewhere(kept: pathlib.Path, name: str, config: run_config.RunConfig):
     """A kept run of `name` under another combination with the same signature, or None."""
     mine = signature(config)
@@ -179,10 +186,7 @@ def run_combination(
         skipped.pop(name, None)
         target, kept_run = folder / name, record / name
         status = "kept"
-        # Decided on rank 0, which alone writes the kept runs: a rank that looked later
-        # could find the run rank 0 has just kept, and leave the others in a collective.
-        done = comm.bcast(finished(kept_run, config) if comm.rank == 0 else None, root=0)
-        if not done:
+        if not kept_already(kept_run, config, comm):
             twin = same_run_elsewhere(kept, name, config) if comm.rank == 0 else None
             twin = comm.bcast(twin, root=0)
             try:
@@ -454,7 +458,7 @@ def main(argv=None) -> None:
     kept = stem.with_name(stem.name + "-runs")
     if not args.report_only:
         bio, bio_name = run_config.load(BIOLOGICAL[dim]), BIOLOGICAL[dim]
-        if not comm.bcast(finished(kept / bio_name, bio) if comm.rank == 0 else None, root=0):
+        if not kept_already(kept / bio_name, bio, comm):
             run_or_read(bio, args.out / bio_name, comm)
             if comm.rank == 0:
                 keep(args.out / bio_name, kept / bio_name, bio.steps)

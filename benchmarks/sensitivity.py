@@ -13,7 +13,10 @@ growth at the same value, and the hinge's posterior/anterior growth ratio less
 benchmarks/results/sensitivity-2d.md and .json, and each analysis's alone
 to sensitivity-2d-<name>.md. With --only, the other analyses of the table stay
 as the results file had them (where the sweep file still defines them the same
-way), so that running one analysis does not drop the others from the table.
+way), so that running one analysis does not drop the others from the table;
+each section names the commits its runs were made on (their versions.json),
+so that one carried on from before shows its age. --report-only writes the
+tables again from the results file, running nothing.
 """
 
 from __future__ import annotations
@@ -73,19 +76,33 @@ def effects(numbers: dict[str, float]) -> dict[str, tuple[float, str]]:
     return out
 
 
+def run_code(folder: pathlib.Path) -> str:
+    """The commit a run's code was (its versions.json, written when the run started:
+    a run read back, or resumed, may be older than the code reading it)."""
+    return json.loads((folder / "versions.json").read_text())["code"]
+
+
+def codes(result: dict) -> str:
+    """The commits an analysis's runs were made on, for its section."""
+    found = sorted({c for p in result["per_value"] for c in p.get("code", {}).values()})
+    return ", ".join(found) if found else "not recorded (made before the results named it)"
+
+
 def sweep(analysis: dict, out: pathlib.Path, comm: MPI.Comm) -> dict:
     """Run one analysis; its numbers, verdicts and judgement."""
     per_value = []
     for value in analysis["values"]:
         folder = out / analysis["name"] / value_name(value)
-        rows, substeps = {}, {}
+        rows, substeps, code = {}, {}, {}
         for name in [analysis["reference"], *analysis["runs"]]:
             config = run_config.with_options(run_config.load(name), {analysis["option"]: value})
             rows[name], substeps[name] = run_or_read(config, folder / name, comm)
+            code[name] = run_code(folder / name)
         per_value.append(
             {
                 "value": value,
                 "substeps": substeps,
+                "code": code,
                 "effects": effects(outcome_numbers(rows, 2)),
                 "numbers": outcome_numbers(rows, 2),
                 "verdicts": {
@@ -181,6 +198,8 @@ def markdown(results: list[dict]) -> str:
             f'The paper: "{r["statement"]}". **{"Holds" if r["holds"] else "Does not hold"}**: '
             f"{r['why']}.",
             "",
+            f"Its runs' code: {codes(r)}.",
+            "",
         ]
         names = list(r["per_value"][0]["effects"])
         header = "| number | " + " | ".join(
@@ -233,12 +252,17 @@ def main(argv=None) -> None:
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/sensitivity"))
     parser.add_argument("--only", nargs="+", help="the analyses to run, by name")
     parser.add_argument(
+        "--report-only", action="store_true", help="write the tables of the results file"
+    )
+    parser.add_argument(
         "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
     )
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     analyses = load_analyses(args.file)
-    chosen = [a for a in analyses if not args.only or a["name"] in args.only]
+    chosen = (
+        [] if args.report_only else [a for a in analyses if not args.only or a["name"] in args.only]
+    )
     fresh = [sweep(a, args.out, comm) for a in chosen]
     if comm.rank == 0:
         args.results.mkdir(parents=True, exist_ok=True)
@@ -249,7 +273,7 @@ def main(argv=None) -> None:
         )
         stem.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
         stem.with_suffix(".md").write_text(markdown(results))
-        for r in fresh:  # one page's worth each, for the docs that discuss one analysis
+        for r in results:  # one page's worth each, for the docs that discuss one analysis
             (args.results / f"sensitivity-2d-{r['name']}.md").write_text(markdown([r]))
         print(markdown(results), flush=True)
 

@@ -47,3 +47,20 @@ def test_the_committed_table_is_of_the_sweep_file_as_it_is():
     analyses = sensitivity.load_analyses(SWEEPS)
     table = sensitivity.merged(analyses, [], json.loads(RESULTS.read_text()))
     assert [r["name"] for r in table] == [a["name"] for a in analyses]
+
+
+def test_each_section_names_the_code_its_runs_were_made_on(tmp_path):
+    """A section carried on from an earlier results file shows its age: the commits
+    of its runs' versions.json, or that they were not recorded."""
+    (tmp_path / "versions.json").write_text(json.dumps({"code": "abc123", "mpi_ranks": 2}))
+    assert sensitivity.run_code(tmp_path) == "abc123"
+    a = analysis("a", [1, 2])
+    effects = {"hinge_distal_depth_change_um": (0.1, "um")}
+    per_value = [
+        {"value": v, "effects": effects, "verdicts": {}, "substeps": {"x": 1}, "code": code}
+        for v, code in ((1, {"x": "abc123", "y": "abc123"}), (2, {"x": "def456"}))
+    ]
+    fresh = {**a, "per_value": per_value, "holds": True, "why": "w"}
+    assert "Its runs' code: abc123, def456." in sensitivity.markdown([fresh])
+    old = {**fresh, "per_value": [{k: v for k, v in p.items() if k != "code"} for p in per_value]}
+    assert "Its runs' code: not recorded" in sensitivity.markdown([old])

@@ -372,17 +372,25 @@ def plot(path: pathlib.Path, meshes: list[dict], steps: list[dict]) -> None:
     import matplotlib.pyplot as plt
 
     keys = list(dict.fromkeys(k for c in meshes or steps for k in c["numbers"]))
-    cols = 4
+    # One panel per outcome and sweep the study has: a study of one sweep (3D) draws no
+    # empty half.
+    sweeps = [
+        (sweep, x, xlabel)
+        for sweep, x, xlabel in (
+            (meshes, "size_mm", "h at the joint (mm)"),
+            (steps, "step", "growth sub-steps, or 1 / tolerance"),
+        )
+        if sweep
+    ]
+    per_key, cols = len(sweeps), 4
     rows = math.ceil(len(keys) / cols)
     fig, axes = plt.subplots(
-        rows, 2 * cols, figsize=(4.2 * cols * 2 / 1.6, 2.6 * rows), squeeze=False
+        rows, per_key * cols, figsize=(4.2 * cols * per_key / 1.6, 2.6 * rows), squeeze=False
     )
     for i, key in enumerate(keys):
         r, c = divmod(i, cols)
-        for ax, sweep, x, xlabel in (
-            (axes[r, 2 * c], meshes, "size_mm", "h at the joint (mm)"),
-            (axes[r, 2 * c + 1], steps, "step", "growth sub-steps, or 1 / tolerance"),
-        ):
+        for k, (sweep, x, xlabel) in enumerate(sweeps):
+            ax = axes[r, per_key * c + k]
             xs = [_abscissa(s, x) for s in sweep if s["numbers"].get(key) is not None]
             ys = [s["numbers"][key] for s in sweep if s["numbers"].get(key) is not None]
             ax.plot(xs, ys, "o-")
@@ -393,8 +401,8 @@ def plot(path: pathlib.Path, meshes: list[dict], steps: list[dict]) -> None:
             ax.grid(alpha=0.3)
     for j in range(len(keys), rows * cols):
         r, c = divmod(j, cols)
-        axes[r, 2 * c].axis("off")
-        axes[r, 2 * c + 1].axis("off")
+        for k in range(per_key):
+            axes[r, per_key * c + k].axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -472,6 +472,11 @@ def main(argv=None) -> None:
         "would take too long (default: all)",
     )
     parser.add_argument("--list", action="store_true", help="print the cases' names and stop")
+    parser.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run nothing: write the tables from the runs and records that have finished",
+    )
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/convergence"))
     parser.add_argument(
         "--results", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results"
@@ -511,13 +516,20 @@ def main(argv=None) -> None:
             # A job of some cases only still writes the tables of the whole study as
             # far as it has finished: the other cases are read back, never run, so
             # that the last job to end leaves the tables complete.
-            read_only = args.cases is not None and case.name not in args.cases
+            read_only = args.report_only or (
+                args.cases is not None and case.name not in args.cases
+            )
             done[case.name] = run_case(
                 case, args.dim, args.out, comm, args.runs, args.steps, records, read_only
             )
     done = {name: result for name, result in done.items() if result is not None}
     meshes = [done[c.name] for c in mesh_cases if c.name in done and args.sweep != "substeps"]
     steps = [done[c.name] for c in step_cases if c.name in done and args.sweep != "mesh"]
+    if not meshes and not steps:
+        # Tables of nothing would only overwrite those of an earlier study.
+        if comm.rank == 0:
+            print("[convergence] no case has finished: no tables written", flush=True)
+        return
     if comm.rank == 0:
         args.results.mkdir(parents=True, exist_ok=True)
         stem = (

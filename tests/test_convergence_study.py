@@ -87,7 +87,8 @@ def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tm
     of that case: the second level is not run. Delete the runs, and the same job
     gives the same numbers from its records without running again. A job of the
     second level then reads the first back (it does not run it) and its tables are
-    of both levels, not of its own case only."""
+    of both levels, not of its own case only. Before any of it, --report-only
+    runs nothing and, with nothing finished, writes no table."""
     import shutil
 
     from mpi4py import MPI
@@ -104,6 +105,10 @@ def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tm
         comm.barrier()  # rank 0 writes the records and tables after the others are done
         return [c["case"] for c in json.loads(table.read_text())["mesh_levels"]]
 
+    # --report-only redraws the tables and runs nothing, whatever has not finished.
+    main([*study, "--report-only"])
+    comm.barrier()
+    assert not table.exists() and not out.exists()
     main([*study, "--cases", "h0.125-n4-sub4"])
     assert cases_in_table() == ["h0.125-n4-sub4"]
     assert not (out / "h0.0625-n8-sub4").exists()

@@ -380,12 +380,15 @@ def figure(out: pathlib.Path, rows: list[dict], path: pathlib.Path, dim: int) ->
                 folder = out / r["combination"] / name
                 t, h = _midline_aligned(*final_profile(folder, run_config.load(name).steps)[body])
                 tb, hb = _midline_aligned(*(final_profile(folder, 0) if plate else bio)[body])
-                # A colour per combination, the same in every panel whichever it lacks.
+                # A colour and dash per combination, the same in every panel whichever
+                # it lacks; ten distinct hues, then dashes (tab20's pairs of one hue
+                # told neighbouring combinations apart by shade alone).
                 ax.plot(
                     t,
                     h - np.interp(t, tb, hb),
                     lw=1,
-                    color=plt.get_cmap("tab20")(k % 20),
+                    color=plt.get_cmap("tab10")(k % 10),
+                    linestyle=("-", "--", ":")[k // 10 % 3],
                     label=r["combination"],
                 )
             ax.axhline(0.0, color="k", lw=0.8)

@@ -369,7 +369,9 @@ def figure(out: pathlib.Path, rows: list[dict], path: pathlib.Path, dim: int) ->
     loaded = [name for name in LOADED[dim] if any(drawn(r, name) for r in rows)]
     if not loaded:
         return
-    fig, axes = plt.subplots(2, len(loaded), figsize=(4 * len(loaded), 6.5), squeeze=False)
+    fig, axes = plt.subplots(
+        2, len(loaded), figsize=(4 * len(loaded), 6.5), squeeze=False, layout="constrained"
+    )
     for j, name in enumerate(loaded):
         for i, body in enumerate(("proximal", "distal")):
             ax = axes[i, j]
@@ -400,8 +402,10 @@ def figure(out: pathlib.Path, rows: list[dict], path: pathlib.Path, dim: int) ->
     for ax in axes.flat:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             labelled.setdefault(label, handle)
-    fig.legend(list(labelled.values()), list(labelled), fontsize=7, loc="lower center", ncol=3)
-    fig.tight_layout(rect=(0, 0.04 + 0.025 * (len(labelled) // 3), 1, 1))
+    # Below the panels, with the room its rows take.
+    fig.legend(
+        list(labelled.values()), list(labelled), fontsize=7, loc="outside lower center", ncol=3
+    )
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

@@ -134,3 +134,13 @@ def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tm
     main([*study, "--cases", "h0.0625-n8-sub4"])
     assert cases_in_table() == ["h0.125-n4-sub4", "h0.0625-n8-sub4"]
     assert not (out / "h0.125-n4-sub4").exists()
+    # With both finished, --report-only writes the same tables from the records alone.
+    both = table.read_text()
+    comm.barrier()
+    if comm.rank == 0:
+        shutil.rmtree(out)
+    comm.barrier()
+    main([*study, "--report-only"])
+    comm.barrier()
+    assert not out.exists()
+    assert table.read_text() == both

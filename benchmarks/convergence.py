@@ -161,7 +161,8 @@ def run_case(
         names: the paper runs to run (the others are read back where finished).
         steps: compare over the first `steps` growth steps only (None: all).
         records: a folder that keeps each finished run's metrics as
-            <case>/<run>.csv (its configuration as <run>.toml), and where a run
+            <case>/<run>.csv (its configuration as <run>.toml, the versions it was
+            made with as <run>.versions.json), and where a run
             whose own folder is gone (a new machine, a cleaned `out`) is read back
             from: a study of many sessions goes on from its records.
         read_only: run nothing; read back what has finished (a case that another
@@ -202,9 +203,10 @@ def run_case(
         if record is not None and comm.rank == 0 and len(found) > len(kept):
             record.parent.mkdir(parents=True, exist_ok=True)
             write_metrics(record, list(found[0]), found)
-            if (folder / "config.toml").is_file():
-                # What made the numbers, since the shipped defaults may change.
-                shutil.copyfile(folder / "config.toml", record.with_suffix(".toml"))
+            # What made the numbers, since the shipped defaults and the code may change.
+            for made, kept_as in (("config.toml", ".toml"), ("versions.json", ".versions.json")):
+                if (folder / made).is_file():
+                    shutil.copyfile(folder / made, record.with_suffix(kept_as))
         rows[name] = through(found, last)
         # From the run's own record, so that a resumed study reports what the steps took.
         seconds[name] = sum(float(r["wall_s"]) for r in rows[name][1:])

@@ -13,7 +13,8 @@ One growth step:
    quality falls too low;
 5. measure the shape (runs/measures/), write fields, metrics and a checkpoint.
 
-The output folder holds config.toml and versions.json (what ran), metrics.csv
+The output folder holds config.toml and versions.json (what ran; a resume adds
+what it ran with, from its time on), metrics.csv
 (one row a step), fields/step-NNNN/ (XDMF for ParaView), checkpoint/ and
 state.json. Each step starts from the checkpoint on disk, so `--resume`
 after an interruption computes what an uninterrupted run does. The driver
@@ -610,7 +611,8 @@ def run(
         ),
         comm,
     )
-    state = _open(the_run, resume)
+    last = config.steps if stop_after is None else min(config.steps, stop_after)
+    state = _open(the_run, resume, last)
     # Rows past the last completed sub-step were written by a run stopped before
     # its state: they are recomputed.
     rows = [r for r in read_metrics(out / "metrics.csv") if _done(r, state)]
@@ -620,7 +622,6 @@ def run(
         if state.get("warm_start")
         else {}
     )
-    last = config.steps if stop_after is None else min(config.steps, stop_after)
     while state.get("time_steps", state["completed_steps"]) < last - 1e-9:
         started = time.perf_counter()
         grown = _grow_substep(the_run, state, warm)
@@ -630,9 +631,10 @@ def run(
     return read_metrics(out / "metrics.csv")
 
 
-def _open(the_run: _Run, resume: bool) -> dict:
+def _open(the_run: _Run, resume: bool, last: float) -> dict:
     """The state of the run in the folder, started there if there is none: a run
-    found is refused without `resume`, and resumed only with its own configuration."""
+    found is refused without `resume`, and resumed only with its own configuration;
+    a run resumed short of `last` steps notes what it goes on with."""
     config, out, comm = the_run.config, the_run.out, the_run.comm
     state = checkpoint.read_state(out / "state.json")
     if state is not None and not resume:
@@ -650,7 +652,23 @@ def _open(the_run: _Run, resume: bool) -> dict:
     on_rank(comm, 0, lambda: _make_folders(out), RunError, folders)
     if state is None:
         state = _start(config, out, text, the_run.cols, comm)
+    elif state.get("time_steps", state["completed_steps"]) < last - 1e-9:
+        _note_resume(out, state, comm)
     return state
+
+
+def _note_resume(out: pathlib.Path, state: dict, comm: MPI.Comm) -> None:
+    """Add to versions.json what the run is resumed with, and from when: its steps
+    from here on may be made by other code than those before (collective)."""
+    entry = {"from_time_steps": state.get("time_steps", state["completed_steps"]), **versions()}
+
+    def write():
+        path = out / "versions.json"
+        stack = json.loads(path.read_text())
+        stack["resumed"] = [*stack.get("resumed", []), entry]
+        write_text_atomically(path, json.dumps(stack, indent=2) + "\n")
+
+    on_rank(comm, 0, write, WriteError, f"cannot note the resume in {out / 'versions.json'}")
 
 
 def _grow_substep(the_run: _Run, state: dict, warm: dict) -> _Grown:

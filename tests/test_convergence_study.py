@@ -117,8 +117,10 @@ def test_a_study_whose_runs_folder_is_gone_reads_its_committed_records(shared_tm
     assert sorted(p.name for p in case.iterdir()) == [
         "biological-2d.csv",
         "biological-2d.toml",
+        "biological-2d.versions.json",
         "hinge-2d-share80.csv",
         "hinge-2d-share80.toml",
+        "hinge-2d-share80.versions.json",
     ]
     comm.barrier()
     if comm.rank == 0:

@@ -12,6 +12,7 @@ import pathlib
 import shutil
 import subprocess
 
+import dolfinx
 import numpy as np
 import pytest
 from mpi4py import MPI
@@ -21,7 +22,7 @@ from runs import config as run_config
 from runs.report import page as report
 from runs.report.figures import progress_key
 from runs.report.page import ReportError, ReportWarning
-from runs.simulate import run
+from runs.simulate import code_version, run
 
 # Coarse 2D runs in whole steps, as tests/test_simulate.py makes them: they
 # test the report's pipeline, not the model. Read from files, as a run is, so
@@ -222,6 +223,26 @@ def test_a_run_stopped_half_way_gets_a_page(folder, comm):
     assert decoded(page.images[alts.index("the growing joint")]).n_frames == 2
     assert built.problems == {"hinge": []}
     assert built.pictures == []  # report.png is of a finished run
+
+
+def test_a_resumed_run_names_what_it_was_resumed_with(folder, comm):
+    """A run stopped after step 1 and resumed: its page's versions name the resume's
+    code and ranks beside the start's, since the two may differ."""
+    path, _ = folder
+
+    def stop(target):
+        state = json.loads((target / "state.json").read_text())
+        state.update(completed_steps=1, time_steps=1.0, mesh="checkpoint/step-0001.msh")
+        (target / "state.json").write_text(json.dumps(state))
+
+    resumed = path.parent / "resumed" / "hinge"
+    _copy(comm, path / "hinge", resumed, stop)
+    run(run_config.load(path.parent / "hinge.toml"), resumed, resume=True, comm=comm)
+    report.build([resumed], biological=path / "bio", comm=comm)
+    rows = [row for t in Page(resumed / "report.html").tables for row in t]
+    (made_with,) = [row[1] for row in rows if row[0] == "resumed at 1.0 steps"]
+    assert made_with.startswith(f"code {code_version()}, dolfinx {dolfinx.__version__}")
+    assert made_with.endswith(f"mpi_ranks {comm.size}")
 
 
 def test_a_missing_field_file_is_named(folder, comm):

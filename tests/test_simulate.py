@@ -1,6 +1,7 @@
 """The growth simulation end to end on fast 2D cases: outcomes, resume, errors."""
 
 import dataclasses
+import json
 import pathlib
 import tomllib
 
@@ -108,6 +109,16 @@ def test_resume_equals_an_uninterrupted_run(comm, shared_tmp_path):
         run(config, part, comm=comm)
     resumed = run(config, part, resume=True, comm=comm)
     assert numbers(resumed) == numbers(whole)
+    # What made the steps after the resume is kept beside what made the start.
+    stack = json.loads((part / "versions.json").read_text())
+    assert stack["code"] == simulate.code_version()
+    assert [(r["from_time_steps"], r["code"], r["mpi_ranks"]) for r in stack["resumed"]] == [
+        (1.0, simulate.code_version(), comm.size)
+    ]
+    assert "resumed" not in json.loads((shared_tmp_path / "whole" / "versions.json").read_text())
+    # A finished run resumed runs nothing, and notes nothing.
+    assert numbers(run(config, part, resume=True, comm=comm)) == numbers(whole)
+    assert len(json.loads((part / "versions.json").read_text())["resumed"]) == 1
 
 
 def test_a_run_stopped_between_sub_steps_resumes_to_the_same_numbers(comm, shared_tmp_path):
@@ -124,8 +135,6 @@ def test_a_run_stopped_between_sub_steps_resumes_to_the_same_numbers(comm, share
 
 def test_rows_past_the_state_are_recomputed(comm, shared_tmp_path):
     """A run stopped after writing a step's metrics but before its state."""
-    import json
-
     config = configuration()
     out = shared_tmp_path / "stopped"
     whole = run(config, out, comm=comm)
@@ -464,8 +473,6 @@ def test_substeps_of_biological_growth_add_up_to_the_step(comm, shared_tmp_path)
 
 def test_resume_inside_a_step_equals_an_uninterrupted_run(comm, shared_tmp_path):
     """A run stopped after the first of two sub-steps of step 2 resumes there."""
-    import json
-
     config = configuration(phases=[{"kind": "biological", "steps": 2}])
     config = dataclasses.replace(config, growth=dataclasses.replace(config.growth, substeps=2))
     out = shared_tmp_path / "mid-step"

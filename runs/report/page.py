@@ -391,7 +391,12 @@ def _versions(run: Run) -> str:
     except json.JSONDecodeError as error:
         run.files.note(RunFileError(run.files.folder / "versions.json", f"not JSON: {error}"))
         return "<p>unreadable</p>"
-    return table(["package", "version"], [[_e(k), _e(v)] for k, v in stack.items()])
+    rows = [[_e(k), _e(v)] for k, v in stack.items() if k != "resumed"]
+    # Each resume names what its steps were made with, which may differ from the start.
+    for entry in stack.get("resumed", []):
+        made_with = ", ".join(f"{k} {v}" for k, v in entry.items() if k != "from_time_steps")
+        rows.append([_e(f"resumed at {entry.get('from_time_steps', '?')} steps"), _e(made_with)])
+    return table(["package", "version"], rows)
 
 
 def index_page(

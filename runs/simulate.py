@@ -664,7 +664,8 @@ def _note_resume(out: pathlib.Path, state: dict, comm: MPI.Comm) -> None:
 
     def write():
         path = out / "versions.json"
-        stack = json.loads(path.read_text())
+        # A folder that lost its start's record still keeps what resumed it.
+        stack = json.loads(path.read_text()) if path.is_file() else {}
         stack["resumed"] = [*stack.get("resumed", []), entry]
         write_text_atomically(path, json.dumps(stack, indent=2) + "\n")
 

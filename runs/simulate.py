@@ -622,7 +622,7 @@ def run(
         if state.get("warm_start")
         else {}
     )
-    while state.get("time_steps", state["completed_steps"]) < last - 1e-9:
+    while _time_done(state) < last - 1e-9:
         started = time.perf_counter()
         grown = _grow_substep(the_run, state, warm)
         row = _substep_row(the_run, state, grown)
@@ -652,20 +652,26 @@ def _open(the_run: _Run, resume: bool, last: float) -> dict:
     on_rank(comm, 0, lambda: _make_folders(out), RunError, folders)
     if state is None:
         state = _start(config, out, text, the_run.cols, comm)
-    elif state.get("time_steps", state["completed_steps"]) < last - 1e-9:
-        _note_resume(out, state, comm)
+    elif _time_done(state) < last - 1e-9:
+        _note_resume(out, _time_done(state), comm)
     return state
 
 
-def _note_resume(out: pathlib.Path, state: dict, comm: MPI.Comm) -> None:
+def _time_done(state: dict) -> float:
+    """The growth time a state has completed [steps]: its completed steps where it
+    keeps no time."""
+    return state.get("time_steps", state["completed_steps"])
+
+
+def _note_resume(out: pathlib.Path, time_steps: float, comm: MPI.Comm) -> None:
     """Add to versions.json what the run is resumed with, and from when: its steps
     from here on may be made by other code than those before (collective)."""
-    entry = {"from_time_steps": state.get("time_steps", state["completed_steps"]), **versions()}
 
     def write():
         path = out / "versions.json"
         # A folder that lost its start's record still keeps what resumed it.
         stack = json.loads(path.read_text()) if path.is_file() else {}
+        entry = {"from_time_steps": time_steps, **versions()}
         stack["resumed"] = [*stack.get("resumed", []), entry]
         write_text_atomically(path, json.dumps(stack, indent=2) + "\n")
 

@@ -29,7 +29,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import models  # noqa: E402
 from models.capsule import capsule_about  # noqa: E402
 from runs.config import load  # noqa: E402
-from runs.simulate import code_version  # noqa: E402
+from runs.provenance import code_version  # noqa: E402
 from runs.zones import initial_mesh  # noqa: E402
 from solvers.joint_pose import into_pose, load_pose  # noqa: E402
 

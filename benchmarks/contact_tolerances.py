@@ -40,7 +40,7 @@ sys.path.insert(0, str(HERE.parent))
 
 from runs import checkpoint  # noqa: E402
 from runs.config import load  # noqa: E402
-from runs.simulate import code_version  # noqa: E402
+from runs.provenance import code_version  # noqa: E402
 from runs.zones import initial_mesh, rudiments_only  # noqa: E402
 from solvers.joint_pose import load_pose  # noqa: E402
 

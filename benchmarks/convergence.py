@@ -22,7 +22,7 @@ that every job's tables are of the whole study as far as it has gone.
 
 `--steps N` compares the cases over the first N growth steps only, where a
 whole run at the finest level would take more than a session (the 3D mesh
-sweep: docs/convergence.md); the results' names then end in -stepsN.
+sweep: docs/convergence-3d.md); the results' names then end in -stepsN.
 
 Each simulation writes into OUT/<case>/<run>/ and resumes there, so a stopped
 study goes on where it stopped; a finished one is read back. Each finished
@@ -98,7 +98,7 @@ class Case:
 def configured(name: str, case: Case) -> run_config.RunConfig:
     """The shipped run at `case`, its bound on the growth-strain increment included."""
     config = run_config.load(name)
-    growth = dataclasses.replace(config.growth, substeps=case.substeps)
+    growth = config.growth.replace(substeps=case.substeps)
     if case.tolerance is not None:
         growth = dataclasses.replace(growth, integrator="heun", tolerance=case.tolerance)
     return dataclasses.replace(config, joint=config.joint.replace(mesh=case.mesh), growth=growth)
@@ -118,7 +118,7 @@ def cases(
     or at the sub-steps and mesh given; with `tolerances`, the time sweep is over
     adaptive sub-steps at those tolerances, and the mesh sweep at `mesh_tolerance`."""
     shipped = run_config.load(RUNS[dim][1])
-    n = shipped.growth.substeps if mesh_substeps is None else mesh_substeps
+    n = shipped.growth.stepping.substeps if mesh_substeps is None else mesh_substeps
     meshes = [
         Case(coarsest.refined(2**k) if k else coarsest, n, mesh_tolerance) for k in range(levels)
     ]

@@ -21,10 +21,10 @@ from mpi4py import MPI
 
 import models
 from models import Body
+from models.ends import far_end_centre
 from models.tags import ARTICULAR
 from runs import checkpoint
 from runs.config import load
-from runs.measures.morphometrics import far_end_centre
 from runs.measures.profiles import ProfileParameters, surface_profile
 
 FRACTIONS = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5)

@@ -5,7 +5,7 @@
         --variant fixed-0.1 integrator=fixed max_strain_increment=0.1
 
 A whole 3D run is hours on this machine; its static phase, the stiff part of
-the growth (docs/convergence.md), is its first steps. Each `--variant NAME
+the growth (docs/convergence-3d.md), is its first steps. Each `--variant NAME
 KEY=VALUE ...` overrides keys of the run's [growth] table and runs the first
 `--steps` steps into OUT/NAME/<run>, resumed there when stopped, read back when
 done. The first variant is the reference. benchmarks/results/first-steps-<run>-
@@ -30,7 +30,8 @@ from mpi4py import MPI
 
 from runs.config import RunConfig, load
 from runs.measures.outcomes import growth_ratio
-from runs.simulate import code_version, run, with_mesh_level
+from runs.provenance import code_version
+from runs.simulate import run, with_mesh_level
 
 MEASURES = (
     "distal_curvature_per_mm",
@@ -81,9 +82,9 @@ def varied(config: RunConfig, values: dict) -> RunConfig:
             {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(f"{phase.kind}.")}
         )
         phases.append(dataclasses.replace(phase, growth=tuple(sorted(own.items()))))
-    growth = dataclasses.replace(config.growth, **everywhere)
+    growth = config.growth.replace(**everywhere)
     for phase in phases:
-        growth.control(phase)  # a bad value stops here, before any mesh
+        dataclasses.replace(growth.stepping, **dict(phase.growth))  # a bad value stops here
     return dataclasses.replace(config, growth=growth, phases=tuple(phases))
 
 

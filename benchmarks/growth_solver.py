@@ -52,7 +52,7 @@ from growth.eigenstrain import OPTIONS_PREFIX, GrowthProblem  # noqa: E402
 from models.tags import RUDIMENTS  # noqa: E402
 from runs import checkpoint  # noqa: E402
 from runs.config import load  # noqa: E402
-from runs.simulate import code_version  # noqa: E402
+from runs.provenance import code_version  # noqa: E402
 from runs.zones import initial_mesh, rudiments_only  # noqa: E402
 
 # name -> (rigid_modes, the user's options under the growth prefix)

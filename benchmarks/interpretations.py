@@ -9,7 +9,7 @@ Every combination of the lists (each defaults to every value of its option,
 except the stimulus, "signed", the support band, 0, and inhibition,
 "resorbs"; in 3D the pivot and direction default to the shipped reading,
 a 3D run costing tens of minutes) runs every paper run of the dimension
-(or those of `--runs`) at the shipped defaults (docs/convergence.md) into
+(or those of `--runs`) at the shipped defaults (docs/convergence-2d.md, docs/convergence-3d.md) into
 OUT/<combination>/<run>/, resuming; a kept one (below) is read back. The
 biological-only run, which no reading changes, runs once, into
 OUT/biological-<dim>d/, and a run that a combination leaves as another left
@@ -97,9 +97,10 @@ def signature(config: run_config.RunConfig) -> str:
             poses[name] = [
                 np.round(np.concatenate([f.apex, f.axis]), 12).tolist() for f in frames.values()
             ] + [np.round(load_direction(joint), 12).tolist()]
-    growth = (config.growth.stimulus, config.growth.support_band_mm)
-    if config.growth.inhibition != "resorbs":  # as before the option: the runs made then match
-        growth += (config.growth.inhibition,)
+    law = config.growth.law
+    growth = (law.stimulus, law.support_band_mm)
+    if law.inhibition != "resorbs":  # as before the option: the runs made then match
+        growth += (law.inhibition,)
     return json.dumps({"poses": poses, "growth": growth}, sort_keys=True)
 
 
@@ -142,10 +143,11 @@ def substeps_note(config: run_config.RunConfig, rows: list[dict]) -> str | None:
     """What a fixed-step run says of its sub-steps when some step took more than the
     configured number (shortened to growth.max_strain_increment), else None."""
     substeps = most_substeps(rows)
-    if config.growth.integrator == "fixed" and substeps != config.growth.substeps:
+    stepping = config.growth.stepping
+    if stepping.integrator == "fixed" and substeps != stepping.substeps:
         return (
             f"took up to {substeps} sub-steps a step (growth.substeps = "
-            f"{config.growth.substeps}, shortened to growth.max_strain_increment)"
+            f"{stepping.substeps}, shortened to growth.max_strain_increment)"
         )
     return None
 

@@ -34,7 +34,7 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
 from runs.metrics import is_timing, read_metrics  # noqa: E402
-from runs.simulate import code_version  # noqa: E402
+from runs.provenance import code_version  # noqa: E402
 
 CONFIG = """name = "killed"
 [geometry]

@@ -32,7 +32,7 @@ from runs import config as run_config
 from runs.batch import run_or_read
 from runs.measures.outcomes import assess, outcome_numbers
 
-# What a verdict must clear to count (docs/convergence.md): a depth, a ratio.
+# What a verdict must clear to count (docs/convergence-2d.md): a depth, a ratio.
 TOLERANCE = {"um": 0.5, "1": 0.005}
 JUDGES = ("similar", "fades")
 

@@ -26,7 +26,8 @@ import time
 from mpi4py import MPI
 
 from runs.config import load
-from runs.simulate import code_version, run
+from runs.provenance import code_version
+from runs.simulate import run
 
 PARTS = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
@@ -66,9 +67,9 @@ def benchmark(
         "code": code_version(),
         "ranks": comm.size,
         "mesh": str(config.joint.mesh),
-        "integrator": config.growth.integrator,
-        "tolerance": config.growth.tolerance,
-        "substeps": config.growth.substeps,
+        "integrator": config.growth.stepping.integrator,
+        "tolerance": config.growth.stepping.tolerance,
+        "substeps": config.growth.stepping.substeps,
         "substeps_run": len(per_step),  # shortened to the increment bound where it asked
         "steps_run": per_step[-1]["step"] if per_step else 0,
         "steps": config.steps,

@@ -48,7 +48,8 @@ sys.path.insert(0, str(HERE.parent))
 
 from runs import checkpoint  # noqa: E402
 from runs.config import load  # noqa: E402
-from runs.simulate import code_version, run  # noqa: E402
+from runs.provenance import code_version  # noqa: E402
+from runs.simulate import run  # noqa: E402
 from runs.zones import initial_mesh, rudiments_only  # noqa: E402
 from solvers.joint_pose import load_pose  # noqa: E402
 
@@ -64,16 +65,16 @@ PARTS = {
     ("solvers/contact.py", "touch_offset"): "  first touch of the paired points",
     ("solvers/contact.py", "_linear_solve"): "  active-set passes: assembly and Krylov",
     ("solvers/contact.py", "_result"): "  stress recovery, forces, areas",
-    ("runs/simulate.py", "density_field"): "chondrocyte density",
+    ("growth/joint.py", "density_field"): "chondrocyte density",
     ("growth/law.py", "growth_rates"): "growth rates",
-    ("runs/simulate.py", "write_fields"): "fields (XDMF)",
+    ("runs/output.py", "write_fields"): "fields (XDMF)",
     ("growth/eigenstrain.py", "__init__"): "growth solve: assembly, null space, KSP",
     ("growth/eigenstrain.py", "solve"): "growth solve: multigrid set-up and CG",
     ("growth/warp.py", "warp"): "warp",
     ("growth/realign.py", "realign"): "realignment",
     ("growth/warp.py", "mean_ratio"): "quality",
     ("runs/zones.py", "remesh_run"): "remesh",
-    ("runs/simulate.py", "shape_columns"): "shape measures and profiles",
+    ("runs/metrics.py", "shape_columns"): "shape measures and profiles",
     ("runs/checkpoint.py", "save"): "checkpoint written",
 }
 
@@ -115,7 +116,7 @@ def profile_pose(name: str, pose: str, comm: MPI.Comm, mesh: pathlib.Path | None
 def profile_substeps(name: str, comm: MPI.Comm) -> dict:
     """The first sub-step of 8 of the first growth step, under cProfile on rank 0."""
     config = load(name)
-    growth = dataclasses.replace(config.growth, substeps=8, max_strain_increment=1.0)
+    growth = config.growth.replace(substeps=8, max_strain_increment=1.0)
     config = dataclasses.replace(config, growth=growth)
     folder = pathlib.Path(tempfile.mkdtemp(prefix="profile-")) if comm.rank == 0 else None
     folder = pathlib.Path(comm.bcast(str(folder) if folder else None, root=0))

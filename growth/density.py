@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import dolfinx
 import numpy as np
 
-from models.validation import check, choice, positive
+from models.validation import check, choice, number, positive
 
 # Heegaard et al. (1999), coefficients of xi^0 .. xi^3
 CUBIC = (0.14, -0.87, 4.40, -2.66)
@@ -36,24 +36,30 @@ XI_ONE_AT = ("articular", "far")
 
 @dataclass(frozen=True)
 class DensityParameters:
-    """k_per_step: scale of the density = biological growth rate [1/step].
-    profile: "cubic" (the paper) or "linear" (its least-squares line on [0, 1]).
-    xi_one_at: the end where xi = 1, "articular" (joint end) or "far".
+    """The chondrocyte density, read from the keys of [growth] of the same names.
+
+    density: "cubic" (the paper's polynomial, Heegaard et al. 1999) or "linear"
+        (the paper's linear fit: its least-squares line on [0, 1]).
+    xi_one_at: where xi = 1 (the highest density): "articular" (the joint end)
+        or "far" (the other end).
+    k_per_step: the scale k of the density, the biological rate [1/step], in
+        (0, 1]; the paper's "k = 11 x 10^3" has no unit and its expansion
+        coefficient is not given, so the growth per step is a choice.
     """
 
-    k_per_step: float = 11e-3
-    profile: str = "cubic"
+    density: str = "cubic"
     xi_one_at: str = "articular"
+    k_per_step: float = 11e-3
 
     def __post_init__(self):
-        positive("k_per_step", self.k_per_step)
-        choice("profile", self.profile, tuple(PROFILES))
+        choice("density", self.density, tuple(PROFILES))
         choice("xi_one_at", self.xi_one_at, XI_ONE_AT)
+        number("k_per_step", self.k_per_step, 0.0, 1.0, low_open=True)
 
 
 def density(xi, params: DensityParameters) -> np.ndarray:
     """Cd(xi) = k p(xi) with p the chosen profile."""
-    return params.k_per_step * np.polynomial.polynomial.polyval(xi, PROFILES[params.profile])
+    return params.k_per_step * np.polynomial.polynomial.polyval(xi, PROFILES[params.density])
 
 
 def axial_coordinate(points, apex, axis, length: float, xi_one_at: str = "articular") -> np.ndarray:

@@ -10,7 +10,7 @@ increment built from rates, and realigns it (growth/step.py). Two ways:
 - "fixed": `substeps` equal sub-steps a step, each growing by dt eps_dot(X)
   at its start (explicit Euler, first order): the paper's own stepping at
   substeps = 1, the project's before adaptive steps. A sub-step whose
-  largest increment would exceed max_increment is shortened to meet it
+  largest increment would exceed max_strain_increment is shortened to meet it
   (`bounded`), from the rates already taken, and one whose growth inverts
   cells is retried at a quarter of its length; the next one tries
   1/substeps again, and the last of a step ends on it (`within_step`). A fast phase (the
@@ -29,7 +29,7 @@ increment built from rates, and realigns it (growth/step.py). Two ways:
   ends on the step, since each step has its own phase and poses.
 
 The functions take the shape as any object with the operations of
-`GrowingShape`, so that the same code steps the joint (runs/simulate.py) and,
+`GrowingShape`, so that the same code steps the joint (growth/joint.py) and,
 in tests, a rate law with a closed-form solution.
 """
 
@@ -41,7 +41,7 @@ from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 
-from models.validation import choice, number, positive, whole
+from models.validation import choice, number, whole
 
 INTEGRATORS = ("fixed", "heun")
 
@@ -59,32 +59,47 @@ class StepTooShort(RuntimeError):
     """A sub-step was cut below `min_dt_steps` without meeting its bounds."""
 
 
+MAX_SUBSTEPS = 64
+
+
 @dataclass(frozen=True)
 class StepControl:
-    """integrator: "fixed" or "heun" (module docstring).
-    substeps: "fixed": the sub-steps a step, >= 1.
-    tolerance: "heun": the largest local error of a sub-step, in growth strain [-] at
-        the worst node, > 0.
-    max_increment: the largest nodal growth-strain increment of a sub-step [-].
-    first_dt_steps: "heun": the first sub-step's length [steps]; later ones follow
-        from the error.
-    min_dt_steps: "heun": below this a sub-step stops the run [steps].
+    """How a growth step is cut into sub-steps, read from the keys of [growth] of the
+    same names; a phase may set any of them for its own steps ([[phases]].growth).
+
+    integrator: "heun", second-order sub-steps whose length follows an error
+        estimate, or "fixed", `substeps` equal explicit sub-steps (1: the paper's
+        "the growth was applied ... for each step" as it is; module docstring).
+    substeps: "fixed": the sub-steps a step; "heun": the first sub-step is
+        1/substeps of a step. In [1, 64].
+    tolerance: "heun": the largest local error of a sub-step, in growth strain [-]
+        at the worst node, in (0, 1].
+    max_strain_increment: the largest nodal growth-strain increment |eps_g| [-] of a
+        sub-step, in (0, 1]; one that would exceed it is made shorter, from the same
+        shape: the growth is a small-strain eigenstrain, linear in eps_g, with the
+        rates frozen over the sub-step, so an increment of order 1 gives a shape
+        that depends on how the step was cut.
+    min_dt_steps: below this length [steps] a sub-step that has not met its bounds
+        stops the run, in (0, 1].
     """
 
-    integrator: str = "fixed"
+    integrator: str = "heun"
     substeps: int = 4
     tolerance: float = 0.01
-    max_increment: float = 0.1
-    first_dt_steps: float = 0.25
+    max_strain_increment: float = 0.1
     min_dt_steps: float = 1e-4
 
     def __post_init__(self):
         choice("integrator", self.integrator, INTEGRATORS)
-        whole("substeps", self.substeps, 1)
-        positive("tolerance", self.tolerance)
-        number("max_increment", self.max_increment, 0.0, low_open=True)
-        number("first_dt_steps", self.first_dt_steps, 0.0, 1.0, low_open=True)
+        whole("substeps", self.substeps, 1, MAX_SUBSTEPS)
+        number("tolerance", self.tolerance, 0.0, 1.0, low_open=True)
+        number("max_strain_increment", self.max_strain_increment, 0.0, 1.0, low_open=True)
         number("min_dt_steps", self.min_dt_steps, 0.0, 1.0, low_open=True)
+
+    @property
+    def first_dt_steps(self) -> float:
+        """The first sub-step's length [steps] (of "heun"; "fixed" takes it every time)."""
+        return 1.0 / self.substeps
 
 
 Evaluation = TypeVar("Evaluation")
@@ -234,7 +249,7 @@ def heun(
         r1 = shape.rate(predicted)
         error = 0.5 * dt * shape.largest(r1 - r0)
         increment = 0.5 * dt * (r0 + r1)
-        if error <= control.tolerance and shape.largest(increment) <= control.max_increment:
+        if error <= control.tolerance and shape.largest(increment) <= control.max_strain_increment:
             try:
                 shape.advance(increment)
             except RetryShorter:
@@ -249,7 +264,8 @@ def heun(
         # rise over the sub-step (r1 > r0): shorten by what the bound asks, or the retry
         # would try the same length for ever.
         grown = shape.largest(increment)
-        dt *= min(_factor(error, control), SAFETY * control.max_increment / max(grown, 1e-300))
+        bound = SAFETY * control.max_strain_increment / max(grown, 1e-300)
+        dt *= min(_factor(error, control), bound)
 
 
 def _factor(error: float, control: StepControl) -> float:
@@ -262,9 +278,9 @@ def _factor(error: float, control: StepControl) -> float:
 
 def bounded(dt: float, fastest: float, control: StepControl) -> float:
     """The longest sub-step up to `dt` [steps] whose largest increment, at the largest
-    rate `fastest` [1/step], stays within control.max_increment."""
-    if fastest * dt > control.max_increment:
-        return control.max_increment / fastest
+    rate `fastest` [1/step], stays within control.max_strain_increment."""
+    if fastest * dt > control.max_strain_increment:
+        return control.max_strain_increment / fastest
     return dt
 
 

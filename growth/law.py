@@ -32,40 +32,63 @@ from growth.smoothing import smoothed
 from models.validation import check, choice, number, positive
 
 
-class Phase(str, Enum):
-    STATIC = "static"  # pre-cavitation: one pose held
-    DYNAMIC = "dynamic"  # post-cavitation: the poses of a movement
+class LoadRegime(str, Enum):
+    """The sign of the law: which way compression acts in a loaded step."""
+
+    STATIC = "static"  # pre-cavitation: one pose held; compression inhibits
+    DYNAMIC = "dynamic"  # post-cavitation: the poses of a movement; compression promotes
 
 
-SIGN = {Phase.STATIC: 1.0, Phase.DYNAMIC: -1.0}
+SIGN = {LoadRegime.STATIC: 1.0, LoadRegime.DYNAMIC: -1.0}
 STIMULI = ("signed", "compressive")
 INHIBITIONS = ("resorbs", "stops")
 MAX_STIMULUS_LENGTH_MM = 1.0  # about a rudiment's radius: longer averages the joint away
+MAX_SUPPORT_BAND_MM = 10.0
 
 
 @dataclass(frozen=True)
 class GrowthLawParameters:
-    """weight_per_MPa: mechanobiological weight w [1/MPa], >= 0; 0 = biological only.
-    dt_steps: growth time of one step [steps], > 0.
-    stimulus: "signed" (sigma_h as it is) or "compressive" (min(sigma_h, 0)).
-    inhibition: "resorbs" (the net rate may be negative: the cartilage shrinks)
-        or "stops" (the net rate floored at zero: inhibition stops growth).
-    stimulus_length_mm: the length [mm] over which the stimulus is averaged
-        (growth/smoothing.py), >= 0; 0: sigma_h at the nodes, as the paper.
+    """The mechanobiological part of the law, read from the keys of [growth] of the
+    same names (docs/model.md section 3).
+
+    weight_per_MPa: the mechanobiological weight w [1/MPa], >= 0; 0 = biological only.
+    biological_share: instead of w, the biological share of growth the run should
+        have, in (0, 1] (the paper keeps it at 0.75-0.85): w is then set once, on
+        the first loaded step, so that both rudiments together have this share
+        (growth/joint.py); None: w = weight_per_MPa.
+    stimulus: which sigma_h drives eps_m, the paper's "sh is the compressive
+        hydrostatic stress": "signed" (tension inverts the effect) or
+        "compressive" (min(sigma_h, 0): tension neither promotes nor inhibits).
+    inhibition: whether the paper's "inhibits" may shrink the cartilage:
+        "resorbs" (the net rate eps_b + eps_m may fall below zero, as the law is
+        written) or "stops" (the net rate floored at zero). w is calibrated on
+        the law without the floor, so that the two readings of one run differ in
+        the floor alone.
+    stimulus_length_mm: not the paper's: the stimulus averaged over this length
+        [mm] before it drives growth (growth/smoothing.py, a Helmholtz filter that
+        keeps its integral), so that what a pressed spot grows has a size of the
+        model's and not of the mesh's; 0: sigma_h at the nodes, as the paper.
+    support_band_mm: nodes within this distance [mm] of the clamped and loaded
+        ends take no stimulus and do not count in the calibration of w: the
+        paper's Fig. 2 shows compression "due to the fixed boundary condition"
+        there (0: every node counts).
     """
 
     weight_per_MPa: float = 1.0
-    dt_steps: float = 1.0
+    biological_share: float | None = None
     stimulus: str = "signed"
     inhibition: str = "resorbs"
     stimulus_length_mm: float = 0.0
+    support_band_mm: float = 0.0
 
     def __post_init__(self):
         number("weight_per_MPa", self.weight_per_MPa, 0.0)
-        positive("dt_steps", self.dt_steps)
+        if self.biological_share is not None:
+            number("biological_share", self.biological_share, 0.0, 1.0, low_open=True)
         choice("stimulus", self.stimulus, STIMULI)
         choice("inhibition", self.inhibition, INHIBITIONS)
         number("stimulus_length_mm", self.stimulus_length_mm, 0.0, MAX_STIMULUS_LENGTH_MM)
+        number("support_band_mm", self.support_band_mm, 0.0, MAX_SUPPORT_BAND_MM)
 
 
 @dataclass(frozen=True)
@@ -80,9 +103,10 @@ class GrowthRates:
 def growth_rates(
     cd: dolfinx.fem.Function,
     sigma_h,
-    phase: Phase,
+    regime: LoadRegime,
     params: GrowthLawParameters,
     stimulated: np.ndarray | None = None,
+    dt_steps: float = 1.0,
 ) -> GrowthRates:
     """The rates and growth strain at every node.
 
@@ -91,16 +115,19 @@ def growth_rates(
         sigma_h: the hydrostatic stresses of the step's poses (an empty list:
             an unloaded step, eps_m = 0), interpolated into the space of cd,
             which is exact when they are P1 on the same mesh.
-        phase: static or dynamic.
-        params: the weight, the growth time, the readings of the stimulus and
-            of inhibition, and the stimulus's length.
+        regime: static or dynamic.
+        params: the weight and the readings of the stimulus and of inhibition,
+            and the stimulus's length (its share and band are the caller's:
+            they need the joint).
         stimulated: per node of cd's space (ghosts included), whether it takes
             the stimulus; None: every node.
+        dt_steps: the growth time the strain is grown over [steps], > 0.
 
     Returns:
         The biological and mechanical rates and the growth strain.
     """
-    phase = Phase(phase)
+    regime = LoadRegime(regime)
+    positive("dt_steps", dt_steps)
     V = cd.function_space
     mean_sigma = dolfinx.fem.Function(V)
     for s in sigma_h:
@@ -120,10 +147,10 @@ def growth_rates(
         for n in ("biological_rate", "mechanical_rate", "growth_strain")
     )
     eps_b.x.array[:] = cd.x.array
-    eps_m.x.array[:] = SIGN[phase] * params.weight_per_MPa * cd.x.array * mean_sigma.x.array
+    eps_m.x.array[:] = SIGN[regime] * params.weight_per_MPa * cd.x.array * mean_sigma.x.array
     if params.inhibition == "stops":
         eps_m.x.array[:] = np.maximum(eps_m.x.array, -eps_b.x.array)
-    eps_g.x.array[:] = (eps_b.x.array + eps_m.x.array) * params.dt_steps
+    eps_g.x.array[:] = (eps_b.x.array + eps_m.x.array) * dt_steps
     return GrowthRates(eps_b, eps_m, eps_g)
 
 

@@ -11,7 +11,7 @@ l pass, features narrower are averaged out, and the integral of s is kept
 (v = 1). The paper takes sigma_h at the nodes of its own mesh, so whatever
 its mesh averaged over is the length of its stimulus; in the 3D dynamic
 phase a pressed spot grows, protrudes and draws the next press onto fewer
-nodes, down to the mesh's size (docs/convergence.md), and an explicit
+nodes, down to the mesh's size (docs/convergence-3d.md), and an explicit
 length makes that size the model's, not the mesh's. The bodies share no
 nodes, so one solve over the mesh filters each body on its own.
 """

@@ -1,6 +1,8 @@
 """Joint geometries (Gmsh) and their dolfinx meshes."""
 
-from models.layout import Frame, layout
+from models.frame import Frame
+from models.kinds import KINDS, JointKind
+from models.layout import layout
 from models.mesh import JointMesh, MeshError, create_mesh
 from models.parameters import (
     CAPSULE_TISSUE,
@@ -26,6 +28,8 @@ __all__ = [
     "Capsule",
     "Frame",
     "Joint",
+    "JointKind",
+    "KINDS",
     "Kinematics",
     "JointMesh",
     "Material",

@@ -1,48 +1,24 @@
 """Gmsh (OpenCASCADE) geometry of a joint, with physical groups and a size field.
 
-`build(joint)` fills the current Gmsh model with the two rudiments and, when
-the joint has one, the synovial capsule: a truncated sphere with the rudiments
-cut out of it. Bodies share no surface, so the mesh keeps them apart and every
-interface between them is a contact interface, never a bonded one.
+`build(joint)` fills the current Gmsh model with the two bodies, each built
+by its shape (models/bodies.py), and, when the joint has one, the synovial
+capsule: a truncated sphere with the rudiments cut out of it. Bodies share
+no surface, so the mesh keeps them apart and every interface between them is
+a contact interface, never a bonded one.
 """
 
 from __future__ import annotations
 
-import math
-
 import gmsh
 import numpy as np
 
-from models.layout import Frame, layout
+from models.bodies import Shape
+from models.frame import Frame
+from models.kinds import KINDS
+from models.layout import layout
 from models.parameters import Joint
 from models.refinement import Zone, add_size_fields
 from models.tags import ARTICULAR, FAR_END, LATERAL, Body, Surface
-
-
-def _rudiment(frame: Frame, dim: int) -> int:
-    occ = gmsh.model.occ
-    R, L = frame.radius_mm, frame.length_mm
-    if dim == 3:
-        c = frame.apex + R * frame.axis
-        shaft = occ.addCylinder(*c, *((L - R) * frame.axis), R)
-        cap = occ.addSphere(*c, R)
-        (out, _) = occ.fuse([(3, shaft)], [(3, cap)])
-        return out[0][1]
-    # Built along +y from the origin, then turned onto the frame.
-    shaft = occ.addRectangle(-R, R, 0, 2 * R, L - R)
-    cap = occ.addDisk(0, R, 0, R, R)
-    (out, _) = occ.fuse([(2, shaft)], [(2, cap)])
-    occ.rotate(out, 0, 0, 0, 0, 0, 1, math.atan2(-frame.axis[0], frame.axis[1]))
-    occ.translate(out, frame.apex[0], frame.apex[1], 0)
-    return out[0][1]
-
-
-def _plate(frame: Frame, dim: int) -> int:
-    occ = gmsh.model.occ
-    Rp, t = frame.radius_mm, frame.length_mm
-    if dim == 3:
-        return occ.addCylinder(*frame.apex, *(t * frame.axis), Rp)
-    return occ.addRectangle(frame.apex[0] - Rp, frame.apex[1], 0, 2 * Rp, t)
 
 
 def _capsule(joint: Joint, rudiments: list[int]) -> int:
@@ -59,19 +35,17 @@ def _capsule(joint: Joint, rudiments: list[int]) -> int:
     return out[0][1]
 
 
-def _rudiment_surfaces(body: Body, tag: int, frame: Frame, dim: int) -> dict[Surface, list[int]]:
-    """Sort a rudiment's boundary by where its centre of mass falls along the axis:
-    the articular surface before the radius (the cap), the end at the length."""
+def _body_surfaces(
+    body: Body, tag: int, frame: Frame, shape: Shape, dim: int
+) -> dict[Surface, list[int]]:
+    """Sort a body's boundary by where its centre of mass falls along the axis:
+    the articular surface where its shape says, the end at the length."""
     groups = {ARTICULAR[body]: [], FAR_END[body]: [], LATERAL[body]: []}
     tol = 1e-6 * frame.length_mm
     for _, s in gmsh.model.getBoundary([(dim, tag)], oriented=False):
         com = np.array(gmsh.model.occ.getCenterOfMass(dim - 1, s))[:dim]
         along = float((com - frame.apex) @ frame.axis)
-        if frame.shape == "plate":
-            articular = abs(along) < tol
-        else:
-            articular = along < frame.radius_mm - tol
-        if articular:
+        if shape.articular(frame, along, tol):
             groups[ARTICULAR[body]].append(s)
         elif abs(along - frame.length_mm) < tol:
             groups[FAR_END[body]].append(s)
@@ -161,18 +135,16 @@ def build(joint: Joint, zones: list[Zone] = ()) -> None:
     current Gmsh model (call on one rank only), refined about `zones`."""
     d = joint.dim
     frames = layout(joint)
+    shapes = KINDS[joint.kind].shapes
     occ = gmsh.model.occ
-    volumes = {
-        body: (_plate if frame.shape == "plate" else _rudiment)(frame, d)
-        for body, frame in frames.items()
-    }
+    volumes = {body: shapes[body].geometry(frame, d) for body, frame in frames.items()}
     if joint.capsule is not None:
         volumes[Body.CAPSULE] = _capsule(joint, [volumes[Body.PROXIMAL], volumes[Body.DISTAL]])
     occ.synchronize()
 
     surfaces: dict[Surface, list[int]] = {}
     for body, frame in frames.items():
-        surfaces.update(_rudiment_surfaces(body, volumes[body], frame, d))
+        surfaces.update(_body_surfaces(body, volumes[body], frame, shapes[body], d))
     if joint.capsule is not None:
         surfaces.update(_capsule_surfaces(joint, volumes[Body.CAPSULE]))
 

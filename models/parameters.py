@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from models.kinds import ANGLES, KINDS, movers
 from models.validation import check, choice, fail, is_number, is_whole, number, positive, whole
 
 
@@ -127,7 +128,7 @@ class MeshSize:
 
     The default is the resolution at which the 2D paper runs' midline depths
     and verdicts settle: a contact zone is far narrower than an element of a
-    mesh that is not refined there (docs/convergence.md has the study).
+    mesh that is not refined there (docs/convergence-2d.md has the study).
     """
 
     size_mm: float = 0.03125
@@ -168,9 +169,6 @@ class MeshSize:
         )
         number("mesh.contact_margin", self.contact_margin, 1.0)
         number("mesh.contact_grading", self.contact_grading, 0.0, 2.0, low_open=True)
-
-
-KINDS = ("hinge", "ball_and_socket", "paralysis")
 
 
 def is_whole_dim(value) -> bool:
@@ -224,10 +222,6 @@ class Kinematics:
             )
 
 
-HINGE_ANGLE_LIMIT_DEG = 135.0  # beyond it the shafts, not the ends, would meet
-BALL_ANGLE_LIMIT_DEG = 80.0
-
-
 @dataclass(frozen=True)
 class Joint:
     """One joint configuration in one pose.
@@ -235,9 +229,10 @@ class Joint:
     `sagittal_deg` rotates the distal rudiment in the sagittal (x-z) plane:
     0 is aligned with the proximal rudiment, positive swings its shaft towards
     -x (posterior), as in flexion. `frontal_deg` rotates it in the frontal
-    (y-z) plane (ball and socket only, 3D only). Where the distal rudiment
-    sits in the pose, and which way it is pressed, is `kinematics`; in every
-    pose its head is `gap_mm` from the proximal body.
+    (y-z) plane (ball and socket only, 3D only): `kind` names its entry of
+    models.kinds.KINDS, which holds the angles it moves in and their limit.
+    Where the distal rudiment sits in the pose, and which way it is pressed,
+    is `kinematics`; in every pose its head is `gap_mm` from the proximal body.
     """
 
     kind: str = "hinge"
@@ -254,7 +249,7 @@ class Joint:
     def __post_init__(self):
         choice("kind", self.kind, KINDS)
         check("dim", self.dim, is_whole_dim(self.dim), "2 or 3")
-        for key, kind in (
+        for key, cls in (
             ("rudiment", Rudiment),
             ("plate", Plate),
             ("mesh", MeshSize),
@@ -263,8 +258,8 @@ class Joint:
             check(
                 key,
                 getattr(self, key),
-                isinstance(getattr(self, key), kind),
-                f"a models.{kind.__name__}",
+                isinstance(getattr(self, key), cls),
+                f"a models.{cls.__name__}",
             )
         check(
             "capsule",
@@ -280,17 +275,18 @@ class Joint:
             low_open=True,
             allowed=f"(0, rudiment.radius_mm = {self.rudiment.radius_mm}]",
         )
-        limit = BALL_ANGLE_LIMIT_DEG if self.kind == "ball_and_socket" else HINGE_ANGLE_LIMIT_DEG
-        number("sagittal_deg", self.sagittal_deg, -limit, limit)
-        if self.kind == "ball_and_socket" and self.dim == 3:
-            number("frontal_deg", self.frontal_deg, -limit, limit)
-        else:
-            check(
-                "frontal_deg",
-                self.frontal_deg,
-                is_number(self.frontal_deg) and self.frontal_deg == 0,
-                "0 (only a 3D ball and socket moves in the frontal plane)",
-            )
+        kind = KINDS[self.kind]
+        for angle in ANGLES:
+            value = getattr(self, angle)
+            if angle in kind.moves_in(self.dim):
+                number(angle, value, -kind.limit_deg, kind.limit_deg)
+            else:
+                check(
+                    angle,
+                    value,
+                    is_number(value) and value == 0,
+                    f"0 (only {movers(angle)} moves in the {angle.removesuffix('_deg')} plane)",
+                )
         number(
             "mesh.size_mm",
             self.mesh.size_mm,

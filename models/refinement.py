@@ -1,7 +1,7 @@
 """Contact-resolving refinement: balls of fine mesh where the poses touch.
 
 A contact zone narrower than one element is not resolved: its pressure and
-the hydrostatic stress under it then move with the mesh (docs/convergence.md).
+the hydrostatic stress under it then move with the mesh (docs/convergence-2d.md).
 So the mesh is refined in a ball about every point where a pose of the run
 touches an articular surface, to the size that puts `contact_facets` facets
 across the zone, and grades back to the articular size outside it.

@@ -43,10 +43,9 @@ import tomllib
 from dataclasses import dataclass, field
 
 import models
-from growth.density import DensityParameters
 from growth.eigenstrain import EigenstrainParameters
-from growth.integrator import INTEGRATORS, StepControl
-from growth.law import INHIBITIONS, MAX_STIMULUS_LENGTH_MM, STIMULI
+from growth.integrator import StepControl
+from growth.parameters import GrowthParameters
 from growth.warp import QualityParameters
 from models.layout import check_contained, first_touch
 from models.parameters import DIRECTIONS, PIVOTS
@@ -141,8 +140,8 @@ class Phase:
     """`steps` growth steps; static: one pose held (compression inhibits growth);
     dynamic: the mean over `poses` (compression promotes it); biological: no load.
     growth: the phase's own time stepping, (key, value) pairs of [growth]'s STEPPING
-    keys that replace the run's in this phase's steps (the phases grow at rates of
-    another kind: docs/convergence.md)."""
+    keys (growth.integrator.StepControl's) that replace the run's in this phase's
+    steps: the phases grow at rates of another kind."""
 
     kind: str
     steps: int
@@ -160,102 +159,8 @@ class Phase:
         )
 
 
-@dataclass(frozen=True)
-class Growth:
-    """density: "cubic" (the paper's polynomial) or "linear" (its fit);
-    weight_per_MPa: the mechanobiological weight w; xi_one_at: "articular" puts
-    xi = 1 (highest density) at the articular end, "far" at the other;
-    biological_share: instead of w, the biological share of growth the run
-    should have (the paper keeps it at 0.75-0.85): w is then set once, on the
-    first loaded step, so that both rudiments together have this share.
-    substeps: "fixed": each of the paper's growth steps is split into this many
-    sub-steps of growth time 1/substeps; each re-solves its poses, recomputes
-    the rates, grows, warps and realigns (1, with integrator "fixed": the
-    paper's steps as they are). "heun": the first sub-step's length is
-    1/substeps.
-    max_strain_increment: the largest nodal growth-strain increment |eps_g| of
-    a sub-step; one that would exceed it is made shorter, from the same shape
-    (growth/integrator.py): the growth is applied as a small-strain
-    eigenstrain, linear in eps_g, with the rates frozen over the sub-step, so
-    an increment of order 1 gives a shape that depends on how the step was
-    cut. At the default, 0.1, the 2D paper runs take their 4 sub-steps a step
-    and the 3D static tip takes more (docs/convergence.md).
-    stimulus: which sigma_h drives eps_m, the paper's "sh is the compressive
-    hydrostatic stress": "signed" (tension inverts the effect) or "compressive"
-    (min(sigma_h, 0): tension neither promotes nor inhibits).
-    inhibition: whether the paper's "inhibits" may shrink the cartilage:
-    "resorbs" (the net rate eps_b + eps_m may fall below zero, as the law is
-    written) or "stops" (the net rate floored at zero: inhibition stops growth,
-    never undoes it). w is calibrated on the law without the floor, so that the
-    two readings of one run differ in the floor alone.
-    stimulus_length_mm: not the paper's: the stimulus averaged over this length
-    before it drives growth (growth/smoothing.py, a Helmholtz filter that keeps
-    its integral), so that what a pressed spot grows has a size of the model's
-    and not of the mesh's; 0 (the default): sigma_h at the nodes, as the paper.
-    support_band_mm: nodes within this distance of the clamped and loaded ends
-    take no stimulus, and do not count in the calibration of w: the paper's
-    Fig. 2 shows compression "due to the fixed boundary condition" there (0:
-    every node counts).
-    k_per_step: the scale k of the density, the biological rate [1/step]; the
-    paper's "k = 11 x 10^3" has no unit and its expansion coefficient is not
-    given, so the growth per step is a choice.
-    integrator: how a step is cut into sub-steps (growth/integrator.py): "heun"
-    (the default), second-order sub-steps whose length follows an error
-    estimate, or "fixed", `substeps` equal explicit sub-steps (1: the paper's
-    "the growth was applied ... for each step" as it is). At the default
-    tolerance the 2D hinge's outcomes move within their bounds when the
-    tolerance is quartered and when the mesh is refined; the fixed sub-steps
-    need 32 a step for that (docs/convergence.md).
-    tolerance: "heun": the largest local error of a sub-step, in growth strain
-    at the worst node."""
-
-    density: str = "cubic"
-    weight_per_MPa: float = 1.0
-    xi_one_at: str = "articular"
-    biological_share: float | None = None
-    substeps: int = 4
-    max_strain_increment: float = 0.1
-    stimulus: str = "signed"
-    inhibition: str = "resorbs"
-    stimulus_length_mm: float = 0.0
-    support_band_mm: float = 0.0
-    k_per_step: float = DensityParameters.k_per_step
-    integrator: str = "heun"
-    tolerance: float = 0.01
-
-    def __post_init__(self):
-        choice("growth.density", self.density, ("cubic", "linear"))
-        number("growth.weight_per_MPa", self.weight_per_MPa, 0.0)
-        choice("growth.xi_one_at", self.xi_one_at, ("articular", "far"))
-        if self.biological_share is not None:
-            number("growth.biological_share", self.biological_share, 0.0, 1.0, low_open=True)
-        whole("growth.substeps", self.substeps, 1, MAX_SUBSTEPS)
-        number("growth.max_strain_increment", self.max_strain_increment, 0.0, 1.0, low_open=True)
-        choice("growth.stimulus", self.stimulus, STIMULI)
-        choice("growth.inhibition", self.inhibition, INHIBITIONS)
-        number("growth.stimulus_length_mm", self.stimulus_length_mm, 0.0, MAX_STIMULUS_LENGTH_MM)
-        number("growth.support_band_mm", self.support_band_mm, 0.0, 10.0)
-        number("growth.k_per_step", self.k_per_step, 0.0, 1.0, low_open=True)
-        choice("growth.integrator", self.integrator, INTEGRATORS)
-        number("growth.tolerance", self.tolerance, 0.0, 1.0, low_open=True)
-
-    def control(self, phase: Phase | None = None) -> StepControl:
-        """The time stepping these values ask for, with a phase's own stepping keys
-        in its steps."""
-        if phase is not None and phase.growth:
-            return dataclasses.replace(self, **dict(phase.growth)).control()
-        return StepControl(
-            integrator=self.integrator,
-            substeps=self.substeps,
-            tolerance=self.tolerance,
-            max_increment=self.max_strain_increment,
-            first_dt_steps=1.0 / self.substeps,
-        )
-
-
-MAX_SUBSTEPS = 64
 # The keys of [growth] that a phase may set for its own steps: how they are cut.
-STEPPING = ("integrator", "substeps", "tolerance", "max_strain_increment")
+STEPPING = tuple(f.name for f in dataclasses.fields(StepControl))
 
 
 @dataclass(frozen=True)
@@ -306,7 +211,7 @@ class RunConfig:
     start_pose: str
     poses: dict[str, Pose]
     phases: tuple[Phase, ...]
-    growth: Growth = field(default_factory=Growth)
+    growth: GrowthParameters = field(default_factory=GrowthParameters)
     loading: Loading = field(default_factory=Loading)
     solver: Solvers = field(default_factory=Solvers)
     description: str = ""
@@ -327,7 +232,7 @@ class RunConfig:
     def control_of_step(self, step: int) -> StepControl:
         """The time stepping of growth step `step` (1-based): [growth]'s, with its
         phase's own keys."""
-        return self.growth.control(self.phase_of_step(step))
+        return dataclasses.replace(self.growth.stepping, **dict(self.phase_of_step(step).growth))
 
     def joint_at(self, pose: str) -> models.Joint:
         p = self.poses[pose]
@@ -461,20 +366,18 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         with _rekeyed(f"poses.{pose_name}."):
             check_contained(j)
 
-    growth_table = _only(
-        "growth", data.get("growth", {}), {f.name for f in dataclasses.fields(Growth)}
-    )
+    growth_table = _only("growth", data.get("growth", {}), set(GrowthParameters.keys()))
     if "weight_per_MPa" in growth_table and "biological_share" in growth_table:
         _fail(
             "growth.biological_share",
             growth_table["biological_share"],
             "only without growth.weight_per_MPa (the share sets the weight)",
         )
-    with _rekeyed(""):
-        growth = Growth(**growth_table)
+    with _rekeyed("growth."):
+        growth = GrowthParameters.from_table(growth_table)
     for i, phase in enumerate(phases):
-        with _rekeyed(f"phases[{i}]."):
-            growth.control(phase)
+        with _rekeyed(f"phases[{i}].growth."):
+            dataclasses.replace(growth.stepping, **dict(phase.growth))
     loading_table = _only(
         "loading", data.get("loading", {}), {"indentation_mm", "pivot", "direction"}
     )
@@ -523,8 +426,8 @@ def with_options(config: RunConfig, options: dict) -> RunConfig:
         config: the run.
         options: values by TOML key: "loading.pivot", "loading.direction",
             "geometry.capsule" (true, false or a table, as in a file), or
-            "growth.<field>" for any field of Growth (density, stimulus,
-            biological_share, ...).
+            "growth.<key>" for any key of [growth] (density, stimulus,
+            biological_share, ...: GrowthParameters.keys()).
 
     Returns:
         The changed run; every loaded pose checked to be pressable.
@@ -533,7 +436,7 @@ def with_options(config: RunConfig, options: dict) -> RunConfig:
         ConfigError: an unknown key, a value out of range, or a pose the
             direction cannot press, named.
     """
-    growth_keys = {f"growth.{f.name}" for f in dataclasses.fields(Growth)}
+    growth_keys = {f"growth.{key}" for key in GrowthParameters.keys()}
     _only("options", options, set(KINEMATICS_KEYS) | growth_keys | {"geometry.capsule"})
     kinematics = config.joint.kinematics
     kinematics = models.Kinematics(
@@ -548,8 +451,8 @@ def with_options(config: RunConfig, options: dict) -> RunConfig:
     changes = {k.removeprefix("growth."): v for k, v in options.items() if k in growth_keys}
     if "weight_per_MPa" in changes:
         changes.setdefault("biological_share", None)  # a weight replaces a share
-    with _rekeyed(""):
-        growth = dataclasses.replace(config.growth, **changes)
+    with _rekeyed("growth."):
+        growth = config.growth.replace(**changes)
     joint = config.joint.replace(kinematics=kinematics)
     if "geometry.capsule" in options:
         joint = joint.replace(capsule=_capsule(options["geometry.capsule"]))
@@ -589,3 +492,48 @@ def load(name_or_path: str | pathlib.Path) -> RunConfig:
         except tomllib.TOMLDecodeError as error:
             raise ConfigError(f"{path}: not valid TOML: {error}") from error
     return parse(data, path)
+
+
+def readings(config: RunConfig) -> dict:
+    """The run's value of each choice the paper leaves open (docs/model.md), by TOML key."""
+    k, c = config.joint.kinematics, config.joint.capsule
+    density, law, stepping = config.growth.density, config.growth.law, config.growth.stepping
+    return {
+        "loading.pivot": k.pivot,
+        "loading.direction": k.direction,
+        "growth.stimulus": law.stimulus,
+        "growth.inhibition": law.inhibition,
+        "growth.stimulus_length_mm": law.stimulus_length_mm,
+        "growth.support_band_mm": law.support_band_mm,
+        "growth.k_per_step": density.k_per_step,
+        "growth.density": density.density,
+        "growth.xi_one_at": density.xi_one_at,
+        "growth.biological_share": law.biological_share,
+        "growth.weight_per_MPa": None if law.biological_share is not None else law.weight_per_MPa,
+        # Not the paper's, but what a study may raise (runs/batch.py): what ran.
+        "growth.integrator": stepping.integrator,
+        "growth.substeps": stepping.substeps if stepping.integrator == "fixed" else None,
+        "growth.tolerance": stepping.tolerance if stepping.integrator == "heun" else None,
+        "geometry.capsule.cavity_mm": None if c is None else c.cavity_mm,
+    }
+
+
+def config_text(config: RunConfig) -> str:
+    """What a run's config.toml records: the file as written, what the run overrode
+    of it, and, as comments, the reading of every open choice, defaults included."""
+    if config.source:
+        text = config.source.read_text()
+        written = load(config.source)
+        for part in ("mesh", "capsule", "phases", "growth", "solver"):
+            held = config.joint if part in ("mesh", "capsule") else config
+            value = getattr(held, part)
+            if value != getattr(written.joint if held is config.joint else written, part):
+                shown = value.table() if part == "growth" else value
+                text += f"\n# run with the {part} overridden: {shown}\n"
+    else:
+        text = f"name = {json.dumps(config.name)}\n# built in code, not read from a file\n"
+    text += "\n# The paper's open choices as this run read them (docs/model.md):\n"
+    for key, value in readings(config).items():
+        if value is not None:
+            text += f"#   {key} = {json.dumps(value)}\n"
+    return text

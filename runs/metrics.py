@@ -1,4 +1,5 @@
-"""The CSV files of a run: metrics.csv (one row a step) and the articular profiles.
+"""The CSV files of a run: metrics.csv (one row a sub-step) and the articular
+profiles, and the columns a row takes from the poses and the shape.
 
 Floats are written to 10 significant digits; every file is written atomically.
 """
@@ -11,9 +12,12 @@ import pathlib
 
 import numpy as np
 
+import models
+from models.ends import grown_frame
 from models.tags import RUDIMENTS
 from runs.atomic import write_text_atomically
 from runs.config import RunConfig
+from runs.measures.morphometrics import rudiment_shape
 
 TIMING = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
@@ -105,3 +109,58 @@ def write_profiles(path: pathlib.Path, rows: list[dict]) -> None:
     """One CSV of the articular profiles of one (sub-)step, for plotting; the
     columns are those of the first row."""
     write_text_atomically(path, _csv(list(rows[0]), rows))
+
+
+def pose_columns(poses: dict, capsule: bool) -> dict:
+    """The metrics.csv columns of a sub-step's poses (solvers.joint_pose.Pose by name)."""
+    row = {}
+    for name, p in poses.items():
+        row.update(
+            {
+                f"pose_{name}_force_mN": p.force_mN,
+                f"pose_{name}_peak_compression_MPa": p.peak_compression_MPa,
+                f"pose_{name}_peak_contact_MPa": p.peak_contact_MPa,
+                f"pose_{name}_peak_support_MPa": p.peak_support_MPa,
+                f"pose_{name}_contact_area_mm2": p.contact_area_mm2,
+                f"pose_{name}_active_set_iterations": p.active_set_iterations,
+                f"pose_{name}_krylov_iterations": p.krylov_iterations,
+                f"pose_{name}_solve_s": p.timings["solve_s"],
+                f"pose_{name}_warm_start": int(p.warm),
+            }
+        )
+        if capsule:
+            row[f"pose_{name}_capsule_force_mN"] = p.capsule_force_mN
+    return row
+
+
+def shape_columns(jm: models.JointMesh, frames0: dict, radius0: float) -> tuple[dict, list[dict]]:
+    """The metrics of the joint's shape, and its articular profiles as CSV rows
+    (collective)."""
+    row, profile_rows = {}, []
+    for body in RUDIMENTS:
+        frame = grown_frame(jm.mesh, jm.cell_tags, jm.facet_tags, body, frames0[body])
+        shape = rudiment_shape(jm.mesh, jm.cell_tags, jm.facet_tags, body, frame, radius0)
+        name = body.name.lower()
+        row.update(
+            {
+                f"{name}_volume_mm3": shape.volume_mm3,
+                f"{name}_length_mm": shape.length_mm,
+                f"{name}_width_mm": shape.width_mm,
+                f"{name}_posterior_mm3": shape.posterior_epiphysis_mm3,
+                f"{name}_anterior_mm3": shape.anterior_epiphysis_mm3,
+            }
+        )
+        for plane, profile in shape.profiles.items():
+            prefix = name if plane == "sagittal" else f"{name}_{plane}"
+            row.update(
+                {
+                    f"{prefix}_curvature_per_mm": profile.midline_curvature_per_mm,
+                    f"{prefix}_depth_um": profile.midline_depth_um,
+                    # To the picometre: a fit of an exact arc leaves a residual of round-off,
+                    # whose last digits would follow the memory layout, not the shape.
+                    f"{prefix}_fit_residual_um": round(profile.midline_residual_um, 6),
+                    f"{prefix}_fit_width_mm": profile.midline_fit_width_mm,
+                }
+            )
+            profile_rows += profile.rows(body=name, plane=plane)
+    return row, profile_rows

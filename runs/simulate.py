@@ -2,25 +2,20 @@
 
     env/run mpirun -n 2 python3 -m runs.simulate hinge-2d [--out out] [--resume]
 
-One growth step:
-1. for each pose of the step's phase: turn the distal rudiment into the pose,
-   bring it along its axis to first touch, press it 10 um further, solve the
-   contact problem and keep sigma_h at the nodes; put the rudiment back
-   (solvers/joint_pose.py);
-2. growth rate per node from the chondrocyte density and the mean sigma_h;
-3. grow: isotropic eigenstrain, free bodies; warp the mesh;
-4. realign the rudiments (2-4: growth/step.py); remesh when the element
-   quality falls too low;
-5. measure the shape (runs/measures/), write fields, metrics and a checkpoint.
+The driver: it reads the last completed sub-step from disk, grows the next one
+with the growth model (growth/joint.py: the poses solved, the rates, the
+growth; growth/integrator.py: how long the sub-step is), remeshes when the
+element quality falls too low, measures the shape (runs/metrics.py) and writes
+the sub-step (runs/output.py), the state last.
 
 The output folder holds config.toml and versions.json (what ran; a resume adds
-what it ran with, from its time on), metrics.csv
-(one row a step), fields/step-NNNN/ (XDMF for ParaView), checkpoint/ and
-state.json. Each step starts from the checkpoint on disk, so `--resume`
-after an interruption computes what an uninterrupted run does. The driver
-presents nothing: a run's report, report.png included, is runs/report/
-(`python3 -m runs.report`), which `make main` and `make simulate` call once
-the runs are done.
+what it ran with, from its time on), metrics.csv (one row a sub-step),
+fields/, profiles/, checkpoint/ and state.json (runs/output.py). Each
+sub-step starts from the checkpoint on disk, so `--resume` after an
+interruption computes what an uninterrupted run does. The driver presents
+nothing: a run's report, report.png included, is runs/report/ (`python3 -m
+runs.report`), which `make main` and `make simulate` call once the runs are
+done.
 
 A bad configuration, a failed solve, a missing or unreadable checkpoint and a
 Gmsh failure stop the run with `error: ...` and exit code 2 on every rank:
@@ -31,49 +26,43 @@ work done on rank 0 alone (Gmsh, the files) reports its failures to all ranks
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import pathlib
-import subprocess
 import sys
 import time
 import traceback
 from dataclasses import dataclass
 
-import dolfinx
 import numpy as np
-import ufl
 from mpi4py import MPI
 
 import models
 from growth import integrator
-from growth.density import DensityParameters, set_density
-from growth.law import (
-    GrowthLawParameters,
-    GrowthRates,
-    Phase,
-    biological_share,
-    growth_rates,
-)
+from growth.joint import Evaluation, GrowingJoint, GrowthError
+from growth.law import biological_share
 from growth.realign import approach_distance
-from growth.step import grow, grown_dofs, largest
-from models import Body, MeshError, ParameterError
+from growth.step import grown_dofs, largest
+from models import MeshError, ParameterError
 from models.layout import load_direction
 from models.parallel import on_rank
-from models.rigid import body_nodes
 from models.tags import RUDIMENTS
 from runs import checkpoint
-from runs.atomic import WriteError, replace_atomically, write_text_atomically
-from runs.config import RunConfig, load
-from runs.measures.morphometrics import far_end_centre, rudiment_shape
-from runs.metrics import columns, read_metrics, write_metrics, write_profiles
+from runs.atomic import WriteError, write_text_atomically
+from runs.config import RunConfig, config_text, load
+from runs.metrics import (
+    columns,
+    pose_columns,
+    read_metrics,
+    shape_columns,
+    write_metrics,
+    write_profiles,
+)
+from runs.output import SubstepFiles, at_geometry, step_name, substep_fields, write_substep
+from runs.provenance import versions
 from runs.sandbox import lost_on_exit
 from runs.zones import initial_mesh, remesh_run, rudiments_only
-from solvers.contact import ActiveSetError
-from solvers.joint_pose import PoseError, load_pose
-from solvers.linear import KrylovError
-from solvers.warm_start import ContactState, from_arrays, to_arrays
+from solvers.warm_start import from_arrays
 
 
 class RunError(RuntimeError):
@@ -84,355 +73,11 @@ class RunError(RuntimeError):
 NAMED_ERRORS = (ParameterError, RunError, MeshError, checkpoint.CheckpointError, WriteError)
 
 
-def current_frame(
-    jm: models.JointMesh, body: Body, frame0: models.Frame
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Apex, axis and length of a grown rudiment: the axis is the initial one
-    (realignment keeps it), the length runs from the far end to the tip (on every rank)."""
-    mesh = jm.mesh
-    gdim = mesh.geometry.dim
-    axis = frame0.axis
-    far = far_end_centre(mesh, jm.facet_tags, body)
-    s = (far - mesh.geometry.x[body_nodes(mesh, jm.cell_tags, body), :gdim]) @ axis
-    length = mesh.comm.allreduce(float(s.max(initial=0.0)), op=MPI.MAX)
-    return far - length * axis, axis, length
-
-
-def write_fields(
-    path: pathlib.Path,
-    mesh: dolfinx.mesh.Mesh,
-    fields: dict[str, np.ndarray],
-    W: dolfinx.fem.FunctionSpace,
-    time_steps: float,
-) -> None:
-    """The (sub-)step's nodal fields, atomically, as one XDMF file per step folder,
-    stamped with the growth time in steps (collective)."""
-
-    def write(tmp: pathlib.Path):
-        on_rank(mesh.comm, 0, lambda: tmp.mkdir(parents=True), WriteError, f"cannot create {tmp}")
-        with dolfinx.io.XDMFFile(mesh.comm, str(tmp / "fields.xdmf"), "w") as xdmf:
-            xdmf.write_mesh(mesh)
-            for name, values in fields.items():
-                f = dolfinx.fem.Function(W, name=name)
-                f.x.array[:] = values
-                xdmf.write_function(f, float(time_steps))
-
-    replace_atomically(write, path, mesh.comm)
-
-
-def density_field(
-    jm: models.JointMesh, frames0: dict, params: DensityParameters
-) -> dolfinx.fem.Function:
-    """The chondrocyte density Cd of both rudiments in their current shape, a P1 field.
-
-    Args:
-        jm: the joint's mesh.
-        frames0: the rudiments' initial frames (their axes).
-        params: the density law.
-    """
-    W = dolfinx.fem.functionspace(jm.mesh, ("Lagrange", 1))
-    cd = dolfinx.fem.Function(W, name="Cd")
-    for body in RUDIMENTS:
-        apex, axis, length = current_frame(jm, body, frames0[body])
-        set_density(cd, jm.cell_tags, int(body), apex, axis, length, params)
-    return cd
-
-
-def stimulated_nodes(
-    jm: models.JointMesh, W: dolfinx.fem.FunctionSpace, frames0: dict, band_mm: float
-) -> np.ndarray | None:
-    """Whether each node of W (ghosts included) is farther than `band_mm` from
-    the clamped and the loaded end, each taken as the flat disc of the body's
-    far end (its centre now, its axis and radius as built); None if band_mm is 0.
-    """
-    if band_mm <= 0:
-        return None
-    gdim = jm.mesh.geometry.dim
-    x = W.tabulate_dof_coordinates()[:, :gdim]
-    far = np.ones(len(x), dtype=bool)
-    for body in RUDIMENTS:
-        centre = far_end_centre(jm.mesh, jm.facet_tags, body)
-        axis, radius = frames0[body].axis, frames0[body].radius_mm
-        along = (x - centre) @ axis
-        across = np.linalg.norm((x - centre) - np.outer(along, axis), axis=1)
-        far &= np.hypot(along, np.maximum(across - radius, 0.0)) > band_mm
-    return far
-
-
-def calibrated_weight(
-    cd: dolfinx.fem.Function,
-    sigmas: list,
-    phase: Phase,
-    cell_tags: dolfinx.mesh.MeshTags,
-    share: float,
-    law: GrowthLawParameters,
-    stimulated: np.ndarray | None,
-) -> float:
-    """The weight w that gives both rudiments together the biological share
-    `share`: with B = int |eps_b| and M = int |eps_m| at w = 1 (the run's
-    reading of the stimulus, on the nodes that take it), the share is
-    B / (B + w M). The floor of growth.inhibition = "stops" is left out: it would
-    make the share depend on w, and the run's two readings should share one w."""
-    unit_law = dataclasses.replace(law, weight_per_MPa=1.0, inhibition="resorbs")
-    unit = growth_rates(cd, sigmas, phase, unit_law, stimulated)
-    mesh = cd.function_space.mesh
-    dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags)(tuple(int(b) for b in RUDIMENTS))
-    B, M = (
-        mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(abs(f) * dx)), op=MPI.SUM)
-        for f in (unit.biological, unit.mechanical)
-    )
-    if not M > 0:
-        raise RunError(
-            "growth.biological_share cannot be met: the first loaded step has no mechanical "
-            "stimulus"
-        )
-    return B * (1 - share) / (share * M)
-
-
-def shape_columns(jm: models.JointMesh, frames0: dict, radius0: float) -> tuple[dict, list[dict]]:
-    """The metrics of the joint's shape, and its articular profiles as CSV rows."""
-    row, profile_rows = {}, []
-    for body in RUDIMENTS:
-        apex, axis, length = current_frame(jm, body, frames0[body])
-        frame = models.Frame(apex, axis, length, frames0[body].radius_mm, frames0[body].shape)
-        shape = rudiment_shape(jm.mesh, jm.cell_tags, jm.facet_tags, body, frame, radius0)
-        name = body.name.lower()
-        row.update(
-            {
-                f"{name}_volume_mm3": shape.volume_mm3,
-                f"{name}_length_mm": shape.length_mm,
-                f"{name}_width_mm": shape.width_mm,
-                f"{name}_posterior_mm3": shape.posterior_epiphysis_mm3,
-                f"{name}_anterior_mm3": shape.anterior_epiphysis_mm3,
-            }
-        )
-        for plane, profile in shape.profiles.items():
-            prefix = name if plane == "sagittal" else f"{name}_{plane}"
-            row.update(
-                {
-                    f"{prefix}_curvature_per_mm": profile.midline_curvature_per_mm,
-                    f"{prefix}_depth_um": profile.midline_depth_um,
-                    # To the picometre: a fit of an exact arc leaves a residual of round-off,
-                    # whose last digits would follow the memory layout, not the shape.
-                    f"{prefix}_fit_residual_um": round(profile.midline_residual_um, 6),
-                    f"{prefix}_fit_width_mm": profile.midline_fit_width_mm,
-                }
-            )
-            profile_rows += profile.rows(body=name, plane=plane)
-    return row, profile_rows
-
-
-def code_version() -> str:
-    """The checkout's commit, with "+changes" when its tracked files differ from it;
-    "unknown" outside a git checkout."""
-    here = pathlib.Path(__file__).resolve().parent.parent
-
-    def git(*args) -> str:
-        command = ["git", "-C", str(here), *args]
-        return subprocess.run(
-            command, capture_output=True, text=True, check=True, timeout=30
-        ).stdout.strip()
-
-    try:
-        commit = git("rev-parse", "--short=12", "HEAD")
-        changed = git("status", "--porcelain", "--untracked-files=no")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return commit + ("+changes" if changed else "")
-
-
-def versions() -> dict:
-    """The versions of the code and the stack the run used, and its number of ranks."""
-    import basix
-    import gmsh
-    import petsc4py
-    import ufl
-
-    return {
-        "code": code_version(),
-        "dolfinx": dolfinx.__version__,
-        "basix": basix.__version__,
-        "ufl": ufl.__version__,
-        "petsc4py": petsc4py.__version__,
-        "gmsh": gmsh.__version__,
-        "mpi_ranks": MPI.COMM_WORLD.size,
-    }
-
-
 def _done(row: dict, state: dict) -> bool:
     """Whether the metrics row of a (sub-)step is one the state counts as done."""
     step, substep = int(row["step"]), int(row.get("substep") or 0)
     done = state["completed_steps"]
     return step <= done or (step == done + 1 and substep <= state.get("completed_substeps", 0))
-
-
-def _mesh_name(folder: str, step: int, substep: int, ends_step: bool) -> str:
-    """step-NNNN at the end of a step (as with one sub-step a step), else step-NNNN.K."""
-    return f"{folder}/step-{step:04d}" + ("" if ends_step else f".{substep}")
-
-
-@dataclass
-class Evaluation:
-    """The growth rates of one shape: its poses solved, the density, and the rates
-    per unit growth time [1/step] (GrowthLawParameters.dt_steps = 1)."""
-
-    poses: dict
-    cd: dolfinx.fem.Function
-    rates: GrowthRates
-    contact_s: float
-
-
-@contextlib.contextmanager
-def at_geometry(mesh: dolfinx.mesh.Mesh, x: np.ndarray):
-    """The mesh with its nodes at `x` for a while (the fields of a sub-step are
-    written on the shape its rates were taken on), then where they were."""
-    now = mesh.geometry.x.copy()
-    mesh.geometry.x[:] = x
-    try:
-        yield mesh
-    finally:
-        mesh.geometry.x[:] = now
-
-
-def readings(config: RunConfig) -> dict:
-    """The run's value of each choice the paper leaves open (docs/model.md), by TOML key."""
-    k, g, c = config.joint.kinematics, config.growth, config.joint.capsule
-    return {
-        "loading.pivot": k.pivot,
-        "loading.direction": k.direction,
-        "growth.stimulus": g.stimulus,
-        "growth.inhibition": g.inhibition,
-        "growth.stimulus_length_mm": g.stimulus_length_mm,
-        "growth.support_band_mm": g.support_band_mm,
-        "growth.k_per_step": g.k_per_step,
-        "growth.density": g.density,
-        "growth.xi_one_at": g.xi_one_at,
-        "growth.biological_share": g.biological_share,
-        "growth.weight_per_MPa": None if g.biological_share is not None else g.weight_per_MPa,
-        # Not the paper's, but what a study may raise (runs/batch.py): what ran.
-        "growth.integrator": g.integrator,
-        "growth.substeps": g.substeps if g.integrator == "fixed" else None,
-        "growth.tolerance": g.tolerance if g.integrator == "heun" else None,
-        "geometry.capsule.cavity_mm": None if c is None else c.cavity_mm,
-    }
-
-
-def config_text(config: RunConfig) -> str:
-    """What config.toml records: the file as written, what the run overrode of it,
-    and, as comments, the reading of every open choice, defaults included."""
-    if config.source:
-        text = config.source.read_text()
-        written = load(config.source)
-        for part in ("mesh", "capsule", "phases", "growth", "solver"):
-            held = config.joint if part in ("mesh", "capsule") else config
-            value = getattr(held, part)
-            if value != getattr(written.joint if held is config.joint else written, part):
-                text += f"\n# run with the {part} overridden: {value}\n"
-    else:
-        text = f"name = {json.dumps(config.name)}\n# built in code, not read from a file\n"
-    text += "\n# The paper's open choices as this run read them (docs/model.md):\n"
-    for key, value in readings(config).items():
-        if value is not None:
-            text += f"#   {key} = {json.dumps(value)}\n"
-    return text
-
-
-def evaluate_rates(
-    jm: models.JointMesh,
-    config: RunConfig,
-    phase,
-    state: dict,
-    frames0: dict,
-    density: DensityParameters,
-    label: str,
-    warm: dict[str, ContactState],
-) -> Evaluation:
-    """The growth rates of the mesh's shape now: its poses solved, each from its
-    state in `warm` where it has one, the density and the law's rates per unit
-    growth time; on the first loaded evaluation of a run whose share is given, the
-    weight that gives it, kept in `state`.
-
-    Raises:
-        RunError: on every rank, naming `label`, from a pose that fails.
-    """
-    kind = Phase.DYNAMIC if phase.kind == "dynamic" else Phase.STATIC
-    poses = {}
-    for name in phase.poses:
-        try:
-            poses[name] = load_pose(
-                jm,
-                config.joint,
-                config.joint_at(name),
-                config.loading,
-                config.solver,
-                f"{label} pose {name}",
-                warm.get(name),
-            )
-        except (PoseError, ActiveSetError, KrylovError) as error:
-            # Raised on every rank alike (the solvers' tests are on reduced values): the
-            # run can stop cleanly, with the steps already written kept.
-            raise RunError(str(error)) from error
-    cd = density_field(jm, frames0, density)
-    W = cd.function_space
-    sigmas = []
-    for p in poses.values():
-        s = dolfinx.fem.Function(W)
-        s.x.array[:] = p.sigma_h
-        sigmas.append(s)
-    stimulated = stimulated_nodes(jm, W, frames0, config.growth.support_band_mm)
-    g = config.growth
-    law = GrowthLawParameters(
-        dt_steps=1.0,
-        stimulus=g.stimulus,
-        inhibition=g.inhibition,
-        stimulus_length_mm=g.stimulus_length_mm,
-    )
-    if sigmas and config.growth.biological_share is not None and "weight_per_MPa" not in state:
-        state["weight_per_MPa"] = calibrated_weight(
-            cd, sigmas, kind, jm.cell_tags, config.growth.biological_share, law, stimulated
-        )
-    law = dataclasses.replace(
-        law, weight_per_MPa=state.get("weight_per_MPa", config.growth.weight_per_MPa)
-    )
-    rates = growth_rates(cd, sigmas, kind, law, stimulated)
-    return Evaluation(poses, cd, rates, sum(p.timings["solve_s"] for p in poses.values()))
-
-
-def pose_columns(poses: dict, capsule: bool) -> dict:
-    """The metrics.csv columns of a sub-step's poses."""
-    row = {}
-    for name, p in poses.items():
-        row.update(
-            {
-                f"pose_{name}_force_mN": p.force_mN,
-                f"pose_{name}_peak_compression_MPa": p.peak_compression_MPa,
-                f"pose_{name}_peak_contact_MPa": p.peak_contact_MPa,
-                f"pose_{name}_peak_support_MPa": p.peak_support_MPa,
-                f"pose_{name}_contact_area_mm2": p.contact_area_mm2,
-                f"pose_{name}_active_set_iterations": p.active_set_iterations,
-                f"pose_{name}_krylov_iterations": p.krylov_iterations,
-                f"pose_{name}_solve_s": p.timings["solve_s"],
-                f"pose_{name}_warm_start": int(p.warm),
-            }
-        )
-        if capsule:
-            row[f"pose_{name}_capsule_force_mN"] = p.capsule_force_mN
-    return row
-
-
-def substep_fields(start: Evaluation, increment: np.ndarray) -> dict[str, np.ndarray]:
-    """The nodal fields of a sub-step: sigma_h per pose and their mean, the density
-    and the rates at its start, and the growth strain it grew by."""
-    fields = {f"sigma_h_{name}_MPa": p.sigma_h for name, p in start.poses.items()}
-    if start.poses:
-        fields["sigma_h_mean_MPa"] = np.mean([p.sigma_h for p in start.poses.values()], axis=0)
-    fields.update(
-        Cd_per_step=start.cd.x.array,
-        growth_rate_biological=start.rates.biological.x.array,
-        growth_rate_mechanical=start.rates.mechanical.x.array,
-        growth_strain=increment,
-    )
-    return fields
 
 
 def _make_folders(out: pathlib.Path) -> None:
@@ -471,94 +116,23 @@ def _start(
     return state
 
 
-class GrowingJoint:
-    """The joint's shape during one sub-step, with the operations that
-    growth/integrator.py steps it by (integrator.GrowingShape): its rates
-    evaluated (the poses solved, each from its state in `warm`, which the solves
-    then update; the first evaluation is the sub-step's start, later ones
-    "heun"'s predictors), its growth by a nodal strain increment (grow, warp,
-    realign), and its nodes kept and put back.
-
-    Args:
-        jm: the joint's mesh, grown in place.
-        config: the run.
-        phase: the growth step's phase.
-        state: the run's state (its weight and the rudiments' rest approach).
-        frames0: the rudiments' initial frames.
-        density: the density law.
-        warm: {pose: the state its last solve ended in}, updated by every evaluation.
-        where: names the sub-step in errors.
-    """
-
-    def __init__(self, jm, config, phase, state, frames0, density, warm, where):
-        self.jm, self.config, self.phase, self.state = jm, config, phase, state
-        self.frames0, self.density, self.warm, self.where = frames0, density, warm, where
-        self.evaluations: list[Evaluation] = []
-        self.quality: float | None = None  # the worst mean ratio after the last growth
-        self._grown = None
-
-    def evaluate(self) -> Evaluation:
-        """The rates of the shape now (evaluate_rates)."""
-        label = f"{self.where} predictor" if self.evaluations else self.where
-        c = self.config
-        e = evaluate_rates(
-            self.jm, c, self.phase, self.state, self.frames0, self.density, label, self.warm
-        )
-        self.warm.update((n, p.contact_state) for n, p in e.poses.items() if p.contact_state)
-        if self._grown is None:
-            self._grown = grown_dofs(e.cd.function_space, self.jm.cell_tags)
-        self.evaluations.append(e)
-        return e
-
-    @staticmethod
-    def rate(evaluation: Evaluation) -> np.ndarray:
-        """The nodal growth-strain rate of an evaluation [1/step]."""
-        return evaluation.rates.strain.x.array
-
-    def advance(self, increment: np.ndarray) -> None:
-        """Grow by a nodal strain increment; may raise RetryShorter (inverted cells)."""
-        strain = dolfinx.fem.Function(self.evaluations[0].cd.function_space)
-        strain.x.array[:] = increment
-        c = self.config
-        try:
-            self.quality = grow(
-                self.jm,
-                strain,
-                c.solver.growth,
-                load_direction(c.joint),
-                self.state["rest_approach_mm"],
-            )
-        except KrylovError as error:
-            raise RunError(f"{self.where}: growth solve: {error}") from error
-
-    def keep(self) -> np.ndarray:
-        return self.jm.mesh.geometry.x.copy()
-
-    def restore(self, x: np.ndarray) -> None:
-        self.jm.mesh.geometry.x[:] = x
-
-    def largest(self, values: np.ndarray) -> float:
-        """The largest |value| over the grown nodes, on every rank."""
-        return largest(values, self._grown, self.jm.mesh.comm)
-
-
 @dataclass
 class _Run:
-    """What every sub-step of a run reads: the run, its folder, its metrics columns,
-    the rudiments' initial frames and the density law."""
+    """What every sub-step of a run reads: the run, its folder, its metrics columns
+    and the rudiments' initial frames."""
 
     config: RunConfig
     out: pathlib.Path
     cols: list[str]
     frames0: dict
-    density: DensityParameters
     comm: MPI.Comm
 
 
 @dataclass
 class _Grown:
     """One sub-step grown: the mesh, the integrator's sub-step, the rates at its
-    start and the shape they were taken on, where it ends, and what it took."""
+    start and the shape they were taken on, where it ends, the weight w the run
+    has now, and what it took."""
 
     step: int
     substep: int
@@ -570,6 +144,7 @@ class _Grown:
     t_end: float
     ends_step: bool
     where: str
+    weight: float | None  # w [1/MPa], None: the run's own
     contact_s: float
     growth_s: float
 
@@ -599,18 +174,7 @@ def run(
         One of NAMED_ERRORS, the same on every rank.
     """
     out = pathlib.Path(out)
-    the_run = _Run(
-        config,
-        out,
-        columns(config),
-        models.layout(config.joint),
-        DensityParameters(
-            profile=config.growth.density,
-            xi_one_at=config.growth.xi_one_at,
-            k_per_step=config.growth.k_per_step,
-        ),
-        comm,
-    )
+    the_run = _Run(config, out, columns(config), models.layout(config.joint), comm)
     last = config.steps if stop_after is None else min(config.steps, stop_after)
     state = _open(the_run, resume, last)
     # Rows past the last completed sub-step were written by a run stopped before
@@ -625,7 +189,7 @@ def run(
     while _time_done(state) < last - 1e-9:
         started = time.perf_counter()
         grown = _grow_substep(the_run, state, warm)
-        row = _substep_row(the_run, state, grown)
+        row = _substep_row(the_run, grown)
         jm, row["remesh_s"] = _remesh_if_worn(the_run, grown, warm)
         state = _save_substep(the_run, state, jm, grown, row, rows, warm, started)
     return read_metrics(out / "metrics.csv")
@@ -698,16 +262,27 @@ def _grow_substep(the_run: _Run, state: dict, warm: dict) -> _Grown:
     if control.integrator == "heun" or n > 1 or t > step - 1:
         where += f" sub-step {substep} (t = {t:.6g} steps)"
 
-    joint = GrowingJoint(jm, config, phase, state, the_run.frames0, the_run.density, warm, where)
-    start = joint.evaluate()
-    start_x = joint.keep()
-    growth_started = time.perf_counter()
+    joint = GrowingJoint(
+        jm,
+        config,
+        phase,
+        the_run.frames0,
+        state["rest_approach_mm"],
+        state.get("weight_per_MPa"),
+        warm,
+        where,
+    )
     try:
+        start = joint.evaluate()
+        start_x = joint.keep()
+        growth_started = time.perf_counter()
         next_dt = state.get("next_dt_steps", control.first_dt_steps)
         if substep == 1 and step > 1 and config.control_of_step(step - 1) != control:
             # The last phase's sub-steps followed rates of another stepping.
             next_dt = control.first_dt_steps
         sub = integrator.substep(joint, start, t, step, next_dt, control)
+    except GrowthError as error:  # raised on every rank alike
+        raise RunError(str(error)) from error
     except integrator.StepTooShort as error:
         raise RunError(f"{where}: {error}") from error
     ends_step = t + sub.dt_steps >= step - 1e-9
@@ -723,23 +298,23 @@ def _grow_substep(the_run: _Run, state: dict, warm: dict) -> _Grown:
         float(step) if ends_step else t + sub.dt_steps,
         ends_step,
         where,
+        joint.weight_per_MPa,
         contact_s,
         time.perf_counter() - growth_started - (contact_s - start.contact_s),
     )
 
 
-def _substep_row(the_run: _Run, state: dict, grown: _Grown) -> dict:
+def _substep_row(the_run: _Run, grown: _Grown) -> dict:
     """The metrics row of a grown sub-step, so far: its time stepping, its poses and
-    the rudiments' biological shares; its fields written on the shape its rates were
-    taken on."""
+    the rudiments' biological shares, on the shape its rates were taken on."""
     config, jm, sub, start = the_run.config, grown.jm, grown.sub, grown.start
-    step, substep = grown.step, grown.substep
+    weight = grown.weight
     row = {
-        "step": step,
-        "substep": substep,
+        "step": grown.step,
+        "substep": grown.substep,
         "time_steps": grown.t_end,
-        "phase": config.phase_of_step(step).kind,
-        "weight_per_MPa": state.get("weight_per_MPa", config.growth.weight_per_MPa),
+        "phase": config.phase_of_step(grown.step).kind,
+        "weight_per_MPa": config.growth.law.weight_per_MPa if weight is None else weight,
         "max_strain_increment": largest(
             sub.increment, grown_dofs(start.cd.function_space, jm.cell_tags), jm.mesh.comm
         ),
@@ -748,20 +323,11 @@ def _substep_row(the_run: _Run, state: dict, grown: _Grown) -> dict:
         "rejected_substeps": sub.rejected,
     }
     row.update(pose_columns(start.poses, config.joint.capsule is not None))
-    output_started = time.perf_counter()
     with at_geometry(jm.mesh, grown.start_x):
         for body in RUDIMENTS:
             row[f"{body.name.lower()}_biological_share"] = biological_share(
                 start.rates, jm.cell_tags, int(body)
             )
-        write_fields(
-            the_run.out / _mesh_name("fields", step, substep, grown.ends_step),
-            jm.mesh,
-            substep_fields(start, sub.increment),
-            start.cd.function_space,
-            grown.t_end,
-        )
-    row["output_s"] = time.perf_counter() - output_started
     return row
 
 
@@ -792,62 +358,48 @@ def _save_substep(
     warm: dict,
     started: float,
 ) -> dict:
-    """Measure the grown shape, write its profiles, checkpoint and warm states, the
-    metrics with its row, and last the state that counts the sub-step done (a
-    sub-step counts only once all of it is on disk); the new state."""
+    """Measure the grown shape and write the sub-step (runs/output.py), the state
+    that counts it done last; print its line; the new state."""
     config, out, comm = the_run.config, the_run.out, the_run.comm
-    step, substep, ends_step = grown.step, grown.substep, grown.ends_step
-    output_started = time.perf_counter()
+    measured = time.perf_counter()
     shape, profiles = shape_columns(jm, the_run.frames0, config.joint.rudiment.radius_mm)
-    row.update(shape)
-    profiles_path = out / (_mesh_name("profiles", step, substep, ends_step) + ".csv")
-    on_rank(
-        comm,
-        0,
-        lambda: write_profiles(profiles_path, profiles),
-        WriteError,
-        f"cannot write {profiles_path}",
-    )
-    mesh_name = _mesh_name("checkpoint", step, substep, ends_step) + ".msh"
-    checkpoint.save(jm, out / mesh_name)
-    warm_name = None
-    if warm:
-        warm_name = mesh_name.removesuffix(".msh") + ".warm.npz"
-        checkpoint.save_arrays(out / warm_name, to_arrays(warm), comm)
+    stem = step_name(grown.step, grown.substep, grown.ends_step)
     row.update(
+        shape,
         min_quality=grown.quality,
         remeshed=int(jm is not grown.jm),
         contact_s=grown.contact_s,
         growth_s=grown.growth_s,
-        output_s=row["output_s"] + time.perf_counter() - output_started,
-        wall_s=time.perf_counter() - started,
+        output_s=time.perf_counter() - measured,
     )
     rows.append(row)
-    on_rank(
-        comm,
-        0,
-        lambda: write_metrics(out / "metrics.csv", the_run.cols, rows),
-        WriteError,
-        f"cannot write {out / 'metrics.csv'}",
-    )
-    earlier_warm = state.get("warm_start")
-    state = dict(
+    new_state = dict(
         state,
-        completed_steps=step if ends_step else step - 1,
-        completed_substeps=0 if ends_step else substep,
+        completed_steps=grown.step if grown.ends_step else grown.step - 1,
+        completed_substeps=0 if grown.ends_step else grown.substep,
         time_steps=grown.t_end,
         next_dt_steps=grown.sub.next_dt_steps,
-        mesh=mesh_name,
-        warm_start=warm_name,
+        mesh=f"checkpoint/{stem}.msh",
+        warm_start=f"checkpoint/{stem}.warm.npz" if warm else None,
     )
-    checkpoint.write_state(out / "state.json", state, comm)
-    if comm.rank == 0 and earlier_warm and earlier_warm != warm_name:
-        # Only the last is ever read (a resume starts from the last state).
-        (out / earlier_warm).unlink(missing_ok=True)
+    if grown.weight is not None:
+        new_state["weight_per_MPa"] = grown.weight
+    files = SubstepFiles(
+        stem=stem,
+        time_steps=grown.t_end,
+        rates_mesh=grown.jm.mesh,
+        rates_x=grown.start_x,
+        fields=substep_fields(grown.start, grown.sub.increment),
+        W=grown.start.cd.function_space,
+        profiles=profiles,
+        jm=jm,
+        warm=warm,
+    )
+    write_substep(out, files, the_run.cols, rows, state, new_state, started, comm)
     if comm.rank == 0:
-        phase = config.phase_of_step(step)
+        phase = config.phase_of_step(grown.step)
         print(_progress(grown.where, phase.kind, grown.start.poses, grown.sub, row), flush=True)
-    return state
+    return new_state
 
 
 def _progress(where: str, kind: str, poses: dict, sub: integrator.Substep, row: dict) -> str:

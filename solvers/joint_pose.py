@@ -11,7 +11,7 @@ peak compressions and the contact area (`Pose`), and the mesh is put back as
 it was, so that every pose of a step starts from the same shape.
 
 The joint, the loading and the solvers' numbers come as arguments: any
-objects with the fields of `Loading` and `PoseSolvers` (runs/simulate.py
+objects with the fields of `Loading` and `PoseSolvers` (growth/joint.py
 passes those of a run's configuration, which nothing here imports).
 """
 

@@ -43,11 +43,13 @@ def joint_of(
     kind: str, sagittal_deg: float, frontal_deg: float, mesh_size_mm: float, dim: int = 3
 ) -> models.Joint:
     """The joint of one pose, without the capsule."""
-    size = models.MeshSize(size_mm=mesh_size_mm)
-    if kind == "hinge":
-        return models.hinge(dim, angle_deg=sagittal_deg, capsule=None, mesh=size)
-    return models.ball_and_socket(
-        dim, sagittal_deg=sagittal_deg, frontal_deg=frontal_deg, capsule=None, mesh=size
+    return models.Joint(
+        kind=kind,
+        dim=dim,
+        sagittal_deg=sagittal_deg,
+        frontal_deg=frontal_deg,
+        capsule=None,
+        mesh=models.MeshSize(size_mm=mesh_size_mm),
     )
 
 

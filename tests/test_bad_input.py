@@ -14,8 +14,7 @@ import sys
 
 import pytest
 
-from runs.config import load
-from runs.simulate import config_text
+from runs.config import config_text, load
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TIMEOUT_S = 180  # a hang fails the test instead of the suite

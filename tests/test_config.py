@@ -8,7 +8,10 @@ import tomllib
 
 import pytest
 
+import growth
 import models
+from growth.parameters import GrowthParameters
+from models.validation import ParameterError
 from runs import config
 from runs.config import ConfigError
 
@@ -153,15 +156,15 @@ def test_a_phase_steps_its_own_steps():
     data = edit(("phases", 0, "growth"), {"integrator": "fixed", "max_strain_increment": 0.05})
     c = config.parse(data)
     static, dynamic = c.control_of_step(1), c.control_of_step(3)
-    assert (static.integrator, static.max_increment) == ("fixed", 0.05)
-    assert static.substeps == dynamic.substeps == c.growth.substeps
-    assert dynamic == c.growth.control()
-    assert (dynamic.integrator, dynamic.max_increment) == ("heun", 0.1)
+    assert (static.integrator, static.max_strain_increment) == ("fixed", 0.05)
+    assert static.substeps == dynamic.substeps == c.growth.stepping.substeps
+    assert dynamic == c.growth.stepping
+    assert (dynamic.integrator, dynamic.max_strain_increment) == ("heun", 0.1)
 
 
 def _table_keys():
     """Every key of the [growth], [loading] and [solver.*] tables, as (table path, key)."""
-    yield from ((("growth",), f.name) for f in dataclasses.fields(config.Growth))
+    yield from ((("growth",), k) for k in GrowthParameters.keys())
     yield from ((("loading",), k) for k in ("indentation_mm", "pivot", "direction"))
     for name, keys in config.SOLVER_KEYS.items():
         yield from ((("solver", name), k) for k in sorted(keys))
@@ -180,6 +183,51 @@ def test_every_table_key_names_itself(table, key):
     node[key] = "not-a-value"
     path = ".".join((*table, key))
     with pytest.raises(ConfigError, match=rf"^{re.escape(path)} = .* allowed "):
+        config.parse(data)
+
+
+def _dataclasses_of(package) -> list[type]:
+    """The dataclasses defined in the modules of a package."""
+    import importlib
+    import pkgutil
+
+    found = []
+    for info in pkgutil.iter_modules(package.__path__):
+        module = importlib.import_module(f"{package.__name__}.{info.name}")
+        found += [
+            v
+            for v in vars(module).values()
+            if dataclasses.is_dataclass(v)
+            and isinstance(v, type)
+            and v.__module__ == module.__name__
+        ]
+    return found
+
+
+@pytest.mark.parametrize("key", list(GrowthParameters.keys()))
+def test_each_growth_key_is_one_field_with_one_default_and_one_check(key):
+    """A key of [growth] is a field of one dataclass of growth/ (and of none of
+    runs/), under its own name; its default is that field's; a bad value is named
+    by that dataclass under the key, and by the file under growth.<key>."""
+    import runs
+
+    part = GrowthParameters.keys()[key]
+    owner = type(getattr(GrowthParameters(), part))
+    holders = [
+        kind
+        for kind in _dataclasses_of(growth) + _dataclasses_of(runs)
+        # GrowthParameters's own fields are its parts, not keys.
+        if kind is not GrowthParameters and key in {f.name for f in dataclasses.fields(kind)}
+    ]
+    assert holders == [owner]
+    default = next(f.default for f in dataclasses.fields(owner) if f.name == key)
+    assert GrowthParameters().table()[key] == default
+    with pytest.raises(ParameterError, match=rf"^{key} = 'not-a-value' .* allowed "):
+        owner(**{key: "not-a-value"})
+    data = copy.deepcopy(base())
+    data.setdefault("growth", {}).pop("biological_share", None)
+    data["growth"][key] = "not-a-value"
+    with pytest.raises(ConfigError, match=rf"^growth\.{key} = 'not-a-value' .* allowed "):
         config.parse(data)
 
 
@@ -207,10 +255,11 @@ def test_open_readings_reach_the_run():
         "stimulus_length_mm": 0.05,
     }
     c = config.parse(data)
-    assert (c.growth.inhibition, c.growth.stimulus_length_mm) == ("stops", 0.05)
+    law = c.growth.law
+    assert (law.inhibition, law.stimulus_length_mm) == ("stops", 0.05)
     assert c.joint.kinematics == models.Kinematics("distal_centre", "centres", (45.0, 0.0))
     assert c.joint_at("90").kinematics == c.joint.kinematics
-    assert (c.growth.stimulus, c.growth.support_band_mm, c.growth.k_per_step) == (
+    assert (law.stimulus, law.support_band_mm, c.growth.density.k_per_step) == (
         "compressive",
         0.1,
         0.02,
@@ -279,5 +328,5 @@ def test_other_readings_of_a_shipped_run_are_checked_as_a_file_is():
     with pytest.raises(ConfigError, match=r"loading\.spin"):
         config.with_options(hinge, {"loading.spin": 1.0})
     linear = config.with_options(hinge, {"growth.density": "linear", "growth.weight_per_MPa": 2.0})
-    assert (linear.growth.density, linear.growth.weight_per_MPa) == ("linear", 2.0)
-    assert linear.growth.biological_share is None
+    assert (linear.growth.density.density, linear.growth.law.weight_per_MPa) == ("linear", 2.0)
+    assert linear.growth.law.biological_share is None

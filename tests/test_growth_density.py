@@ -33,7 +33,7 @@ def test_linear_fit_is_the_least_squares_line_on_the_unit_interval():
     assert abs(w @ residual) < 1e-14 and abs(w @ (residual * xi)) < 1e-14
     # Hand computation: mean 0.50667, slope 12 int p (xi - 1/2) = 1.136.
     assert (a, b) == pytest.approx((0.50666667 - 1.136 / 2, 1.136), abs=1e-7)
-    linear = density(xi, DensityParameters(profile="linear"))
+    linear = density(xi, DensityParameters(density="linear"))
     assert np.allclose(linear, K * (a + b * xi), rtol=1e-14)
 
 
@@ -71,8 +71,8 @@ def test_xi_direction_is_a_parameter():
 @pytest.mark.parametrize(
     "key, value, allowed",
     [
-        ("k_per_step", -1.0, "> 0"),
-        ("profile", "quartic", "'cubic' or 'linear'"),
+        ("k_per_step", -1.0, r"\(0.0, 1.0\]"),
+        ("density", "quartic", "'cubic' or 'linear'"),
         ("xi_one_at", "middle", "'articular' or 'far'"),
     ],
 )

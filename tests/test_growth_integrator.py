@@ -63,7 +63,11 @@ def largest(a):
     return float(np.abs(a).max())
 
 
-def integrate(method, n, control=StepControl(tolerance=1e9, max_increment=1e9)):
+# A bound that no test's increment reaches: the tests see the method alone.
+UNBOUNDED = StepControl(integrator="fixed", tolerance=1.0, max_strain_increment=1.0)
+
+
+def integrate(method, n, control=UNBOUNDED):
     """x(1) by n equal sub-steps of `method`."""
     shape = Shape()
     for _ in range(n):
@@ -84,7 +88,7 @@ def test_order_of_the_stepping_on_a_closed_form_law(method, order):
 
 def adaptive(tolerance, first_dt=0.25):
     """x(1) by Heun's sub-steps chosen by the error control, as a run takes them."""
-    control = StepControl(integrator="heun", tolerance=tolerance, max_increment=1.0)
+    control = StepControl(integrator="heun", tolerance=tolerance, max_strain_increment=1.0)
     shape, t, dt, substeps = Shape(), 0.0, first_dt, []
     start = shape.evaluate()
     while t < 1.0:
@@ -110,7 +114,7 @@ def test_adaptive_steps_meet_their_tolerance_and_converge_with_it():
 
 
 def test_a_sub_step_above_its_tolerance_is_retried_shorter_from_the_same_shape():
-    control = StepControl(integrator="heun", tolerance=1e-4, max_increment=1.0)
+    control = StepControl(integrator="heun", tolerance=1e-4, max_strain_increment=1.0)
     shape = Shape()
     start = shape.evaluate()
     step = heun(shape, start, 0.5, control)
@@ -124,7 +128,7 @@ def test_a_sub_step_above_its_tolerance_is_retried_shorter_from_the_same_shape()
 @pytest.mark.parametrize("method", ["fixed", "heun"])
 def test_a_growth_that_asks_for_a_shorter_step_gets_a_quarter_of_it(method):
     """Cells turned inside out, say: the sub-step is retried from the same shape."""
-    control = StepControl(integrator=method, tolerance=1.0, max_increment=1.0)
+    control = StepControl(integrator=method, tolerance=1.0, max_strain_increment=1.0)
     shape = Shape(fail_first_advances=1)
     start = shape.evaluate()
     if method == "fixed":
@@ -136,7 +140,7 @@ def test_a_growth_that_asks_for_a_shorter_step_gets_a_quarter_of_it(method):
 
 
 def test_a_growth_that_always_asks_for_less_stops_naming_why():
-    control = StepControl(min_dt_steps=1e-3)
+    control = StepControl(integrator="fixed", min_dt_steps=1e-3)
     shape = Shape(fail_first_advances=100)
     with pytest.raises(StepTooShort, match="below 0.001, after 4 tries: as if cells"):
         fixed(shape, shape.evaluate(), 0.25, control)
@@ -146,16 +150,16 @@ def test_fixed_sub_steps_take_their_count_within_the_bound():
     """substep(): "fixed" tries 1/substeps and shortens a sub-step to the increment
     bound, from the rates taken; the fastest rate of the law at the start is -4."""
     shape = Shape()
-    loose = StepControl(substeps=4, max_increment=1.0)
+    loose = StepControl(integrator="fixed", substeps=4, max_strain_increment=1.0)
     assert substep(shape, shape.evaluate(), 0.0, 1.0, 0.5, loose).dt_steps == 0.25
     shape = Shape()
-    tight = StepControl(substeps=4, max_increment=0.1)
+    tight = StepControl(integrator="fixed", substeps=4, max_strain_increment=0.1)
     step = substep(shape, shape.evaluate(), 0.0, 1.0, 0.5, tight)
     assert step.dt_steps == pytest.approx(0.1 / 4) and largest(step.increment) == pytest.approx(0.1)
 
 
 def test_the_increment_bound_shortens_the_sub_step():
-    control = StepControl(integrator="heun", tolerance=1.0, max_increment=0.01)
+    control = StepControl(integrator="heun", tolerance=1.0, max_strain_increment=0.01)
     shape = Shape()
     start = shape.evaluate()
     step = heun(shape, start, 0.5, control)
@@ -167,7 +171,7 @@ def test_an_increment_past_the_bound_at_the_predictor_shortens_the_try():
     """A law whose rate rises over the sub-step (dx/dt = +k x^2): within the tolerance,
     the trapezoidal increment passes the bound that the start's rates kept; the try is
     shortened by what the bound asks (it once retried the same length for ever)."""
-    control = StepControl(integrator="heun", tolerance=1.0, max_increment=0.05)
+    control = StepControl(integrator="heun", tolerance=1.0, max_strain_increment=0.05)
     shape = Shape(sign=+1.0)
     step = heun(shape, shape.evaluate(), 0.5, control)
     assert step.rejected >= 1 and largest(step.increment) <= 0.05

@@ -4,7 +4,7 @@ import dolfinx
 import numpy as np
 import pytest
 
-from growth.law import GrowthLawParameters, Phase, biological_share, growth_rates
+from growth.law import GrowthLawParameters, LoadRegime, biological_share, growth_rates
 from test_growth_meshes import blocks
 
 CD = 0.01  # a uniform density [1/step]
@@ -25,12 +25,14 @@ def fields(comm):
     return tags, cd, uniform
 
 
-@pytest.mark.parametrize("phase, grows", [(Phase.STATIC, "less"), (Phase.DYNAMIC, "more")])
+@pytest.mark.parametrize(
+    "phase, grows", [(LoadRegime.STATIC, "less"), (LoadRegime.DYNAMIC, "more")]
+)
 def test_compression_inhibits_static_and_promotes_dynamic_growth(fields, phase, grows):
     tags, cd, uniform = fields
     sigma = -0.2  # MPa, compressive
     rates = growth_rates(cd, [uniform(sigma)], phase, GrowthLawParameters(weight_per_MPa=0.5))
-    sign = 1 if phase == Phase.STATIC else -1
+    sign = 1 if phase == LoadRegime.STATIC else -1
     assert np.allclose(rates.biological.x.array, CD)
     assert np.allclose(rates.mechanical.x.array, sign * 0.5 * CD * sigma, rtol=1e-14)
     growth = rates.strain.x.array
@@ -40,14 +42,14 @@ def test_compression_inhibits_static_and_promotes_dynamic_growth(fields, phase, 
 def test_mechanical_rate_is_the_mean_over_poses(fields):
     tags, cd, uniform = fields
     poses = [uniform(s) for s in (-0.3, 0.1, -0.1)]
-    rates = growth_rates(cd, poses, "dynamic", GrowthLawParameters(dt_steps=2.0))
+    rates = growth_rates(cd, poses, "dynamic", GrowthLawParameters(), dt_steps=2.0)
     assert np.allclose(rates.mechanical.x.array, -CD * (-0.1), rtol=1e-13)
     assert np.allclose(rates.strain.x.array, 2.0 * (CD + CD * 0.1), rtol=1e-13)
 
 
 def test_unloaded_step_is_biological_only(fields):
     tags, cd, uniform = fields
-    rates = growth_rates(cd, [], Phase.STATIC, GrowthLawParameters())
+    rates = growth_rates(cd, [], LoadRegime.STATIC, GrowthLawParameters())
     assert np.all(rates.mechanical.x.array == 0)
     assert biological_share(rates, tags, 1) == 1.0
 
@@ -62,15 +64,23 @@ def test_biological_share_per_rudiment(fields, body):
     on_distal = dolfinx.fem.locate_dofs_topological(V, 2, tags.find(2))
     sigma.x.array[:] = -0.25
     sigma.x.array[on_distal] = 1.0
-    rates = growth_rates(cd, [sigma], Phase.STATIC, GrowthLawParameters(weight_per_MPa=1.0))
+    rates = growth_rates(cd, [sigma], LoadRegime.STATIC, GrowthLawParameters(weight_per_MPa=1.0))
     expected = {1: 1 / 1.25, 2: 1 / 2.0}[body]
     assert biological_share(rates, tags, body) == pytest.approx(expected, rel=1e-12)
 
 
-@pytest.mark.parametrize("key, value", [("weight_per_MPa", -1.0), ("dt_steps", 0.0)])
+@pytest.mark.parametrize(
+    "key, value", [("weight_per_MPa", -1.0), ("biological_share", 0.0), ("support_band_mm", -1.0)]
+)
 def test_bad_parameters_are_named(key, value):
     with pytest.raises(ValueError, match=f"{key} = {value!r}"):
         GrowthLawParameters(**{key: value})
+
+
+def test_a_growth_time_that_is_not_positive_is_named(fields):
+    tags, cd, uniform = fields
+    with pytest.raises(ValueError, match="dt_steps = 0.0"):
+        growth_rates(cd, [], LoadRegime.STATIC, GrowthLawParameters(), dt_steps=0.0)
 
 
 def test_unknown_phase_is_refused(fields):
@@ -85,7 +95,7 @@ def test_stresses_may_come_from_another_p1_space(fields):
     mesh = cd.function_space.mesh
     sigma = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, ("Lagrange", 1)))
     sigma.interpolate(lambda x: -0.1 * x[0] + 0.05 * x[1])
-    rates = growth_rates(cd, [sigma], Phase.STATIC, GrowthLawParameters())
+    rates = growth_rates(cd, [sigma], LoadRegime.STATIC, GrowthLawParameters())
     x = cd.function_space.tabulate_dof_coordinates()
     assert np.allclose(
         rates.mechanical.x.array, CD * (-0.1 * x[:, 0] + 0.05 * x[:, 1]), rtol=1e-12, atol=1e-16
@@ -114,8 +124,10 @@ def test_varying_fields_and_tension_node_by_node(fields):
     def trapezoid(f):
         return float(np.sum((f[1:] + f[:-1]) / 2 * np.diff(rows)))
 
-    for phase, sign in ((Phase.STATIC, 1.0), (Phase.DYNAMIC, -1.0)):
-        rates = growth_rates(cd, [sigma], phase, GrowthLawParameters(weight_per_MPa=w, dt_steps=dt))
+    for phase, sign in ((LoadRegime.STATIC, 1.0), (LoadRegime.DYNAMIC, -1.0)):
+        rates = growth_rates(
+            cd, [sigma], phase, GrowthLawParameters(weight_per_MPa=w), dt_steps=dt
+        )
         mechanical = sign * w * cd.x.array * sigma.x.array
         np.testing.assert_allclose(rates.mechanical.x.array, mechanical, rtol=1e-14, atol=0)
         np.testing.assert_allclose(
@@ -123,7 +135,7 @@ def test_varying_fields_and_tension_node_by_node(fields):
         )
         more = rates.strain.x.array > dt * cd.x.array
         # Static: compression inhibits, tension promotes; dynamic: the other way round.
-        assert np.array_equal(more, tension if phase == Phase.STATIC else ~tension)
+        assert np.array_equal(more, tension if phase == LoadRegime.STATIC else ~tension)
         for body, stress in ((1, -0.2), (2, 0.3)):
             B = trapezoid(CD * (1 + 0.5 * rows))
             M = trapezoid(w * CD * (1 + 0.5 * rows) * abs(stress) * (1 + rows))
@@ -137,10 +149,10 @@ def test_compressive_stimulus_ignores_tension_pose_by_pose(fields):
     poses = [uniform(s) for s in (-0.3, 0.6)]
     for stimulus, mean in (("signed", (-0.3 + 0.6) / 2), ("compressive", -0.3 / 2)):
         params = GrowthLawParameters(weight_per_MPa=2.0, stimulus=stimulus)
-        rates = growth_rates(cd, poses, Phase.DYNAMIC, params)
+        rates = growth_rates(cd, poses, LoadRegime.DYNAMIC, params)
         np.testing.assert_allclose(rates.mechanical.x.array, -2.0 * CD * mean, rtol=1e-14)
     only_tension = growth_rates(
-        cd, [uniform(0.4)], Phase.STATIC, GrowthLawParameters(stimulus="compressive")
+        cd, [uniform(0.4)], LoadRegime.STATIC, GrowthLawParameters(stimulus="compressive")
     )
     assert np.all(only_tension.mechanical.x.array == 0)
 
@@ -154,7 +166,7 @@ def test_inhibition_that_stops_floors_the_net_rate_at_zero(fields):
     sigma = uniform(0.0)
     sigma.x.array[:] = -2.0 * x[:, 1]  # 0 to -2 MPa: w sigma_h passes -1 at y = 0.5
     w = 1.0
-    for phase, inhibited in ((Phase.STATIC, x[:, 1] > 0.5), (Phase.DYNAMIC, None)):
+    for phase, inhibited in ((LoadRegime.STATIC, x[:, 1] > 0.5), (LoadRegime.DYNAMIC, None)):
         law = GrowthLawParameters(weight_per_MPa=w, inhibition="resorbs")
         resorbs = growth_rates(cd, [sigma], phase, law)
         stops = growth_rates(cd, [sigma], phase, GrowthLawParameters(w, inhibition="stops"))
@@ -170,7 +182,7 @@ def test_inhibition_that_stops_floors_the_net_rate_at_zero(fields):
             stops.mechanical.x.array[inhibited], -stops.biological.x.array[inhibited], rtol=0
         )
     tension = growth_rates(
-        cd, [uniform(3.0)], Phase.DYNAMIC, GrowthLawParameters(w, inhibition="stops")
+        cd, [uniform(3.0)], LoadRegime.DYNAMIC, GrowthLawParameters(w, inhibition="stops")
     )
     np.testing.assert_array_equal(tension.strain.x.array, 0.0)
 
@@ -180,7 +192,7 @@ def test_nodes_outside_the_stimulus_grow_biologically(fields):
     tags, cd, uniform = fields
     x = cd.function_space.tabulate_dof_coordinates()
     stimulated = x[:, 1] > 0.5
-    rates = growth_rates(cd, [uniform(-0.2)], Phase.STATIC, GrowthLawParameters(), stimulated)
+    rates = growth_rates(cd, [uniform(-0.2)], LoadRegime.STATIC, GrowthLawParameters(), stimulated)
     np.testing.assert_allclose(rates.mechanical.x.array[stimulated], CD * -0.2, rtol=1e-14)
     assert np.all(rates.mechanical.x.array[~stimulated] == 0)
     np.testing.assert_allclose(rates.strain.x.array[~stimulated], CD, rtol=1e-14)

@@ -1,7 +1,7 @@
 """The paper's findings on the shipped 2D runs (docs/model.md section 5).
 
 The runs with the paper's biological share (0.8) are judged, at the shipped
-mesh and growth sub-steps, which docs/convergence.md shows converged for
+mesh and growth sub-steps, which docs/convergence-2d.md shows converged for
 these verdicts; docs/results.md reports the same table. Where a run
 disagrees with the paper the test is a strict xfail: it documents the
 disagreement, and fails once the model starts to agree, so that the docs
@@ -43,7 +43,7 @@ def outcomes(tmp_path_factory):
 
 
 # A verdict counts only with a margin past what the mesh and the sub-step move
-# it by (docs/convergence.md: 0.5 um for a depth; a ratio to 0.005).
+# it by (docs/convergence-2d.md: 0.5 um for a depth; a ratio to 0.005).
 MARGIN = {"um": 0.5, "1": 0.005}
 
 

@@ -234,9 +234,9 @@ def test_grown_mesh_from_a_run(comm, shared_tmp_path):
     in its metrics is that of its final mesh read straight off the nodes (the curve
     interpolated linearly at t = 0 and t = +-R/2), within the chord error of the
     articular mesh, h^2 / (8 R) = 1 um at h = 0.0625 mm, doubled."""
+    from models.ends import far_end_centre
     from runs import checkpoint
     from runs import config as run_config
-    from runs.measures.morphometrics import far_end_centre
     from runs.simulate import run
 
     config = run_config.parse(

@@ -19,10 +19,11 @@ from mpi4py import MPI
 from PIL import Image
 
 from runs import config as run_config
+from runs.provenance import code_version
 from runs.report import page as report
 from runs.report.figures import progress_key
 from runs.report.page import ReportError, ReportWarning
-from runs.simulate import code_version, run
+from runs.simulate import run
 
 # Coarse 2D runs in whole steps, as tests/test_simulate.py makes them: they
 # test the report's pipeline, not the model. Read from files, as a run is, so

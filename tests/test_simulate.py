@@ -13,16 +13,19 @@ from mpi4py import MPI
 
 import models
 from growth.density import CUBIC, DensityParameters
+from growth.joint import density_field, stimulated_nodes
 from models.tags import RUDIMENTS
-from runs import batch, checkpoint, simulate
+from runs import batch, checkpoint
 from runs import config as run_config
 from runs.metrics import is_timing
+from runs.provenance import code_version
 from runs.simulate import RunError, run
+from runs.zones import initial_mesh
 from solvers.joint_pose import PoseError, into_pose
 
 # The tests' runs take the paper's whole steps (one sub-step each) on a coarse
 # mesh, whose increments (0.14 at a share of 0.8) the shipped bound would refuse:
-# they test the pipeline, docs/convergence.md what the step and mesh do.
+# they test the pipeline, docs/convergence-2d.md and -3d.md what the step and mesh do.
 # One explicit sub-step a step, one set of pose solves: the tests of everything but the
 # adaptive steps take the cheapest stepping.
 ONE_SUBSTEP = {"integrator": "fixed", "substeps": 1, "max_strain_increment": 0.25}
@@ -111,9 +114,9 @@ def test_resume_equals_an_uninterrupted_run(comm, shared_tmp_path):
     assert numbers(resumed) == numbers(whole)
     # What made the steps after the resume is kept beside what made the start.
     stack = json.loads((part / "versions.json").read_text())
-    assert stack["code"] == simulate.code_version()
+    assert stack["code"] == code_version()
     assert [(r["from_time_steps"], r["code"], r["mpi_ranks"]) for r in stack["resumed"]] == [
-        (1.0, simulate.code_version(), comm.size)
+        (1.0, code_version(), comm.size)
     ]
     assert "resumed" not in json.loads((shared_tmp_path / "whole" / "versions.json").read_text())
     # A finished run resumed runs nothing, and notes nothing.
@@ -125,7 +128,7 @@ def test_a_run_stopped_between_sub_steps_resumes_to_the_same_numbers(comm, share
     """stop_after in growth time: half a step of two sub-steps stops after the first
     sub-step; the resumed run is the uninterrupted one."""
     config = configuration()
-    config = dataclasses.replace(config, growth=dataclasses.replace(config.growth, substeps=2))
+    config = dataclasses.replace(config, growth=config.growth.replace(substeps=2))
     whole = run(config, shared_tmp_path / "whole", comm=comm)
     part = shared_tmp_path / "part"
     first = run(config, part, stop_after=0.5, comm=comm)
@@ -181,7 +184,7 @@ def test_biological_share_sets_the_weight(comm, shared_tmp_path):
     shares = {b: float(static[f"{b.name.lower()}_biological_share"]) for b in RUDIMENTS}
     # eps_b = Cd on the mesh the first step grew from (its checkpoint).
     jm = checkpoint.load(config.joint, out / "checkpoint" / "step-0000.msh", comm)
-    cd = simulate.density_field(jm, models.layout(config.joint), DensityParameters())
+    cd = density_field(jm, models.layout(config.joint), DensityParameters())
     dx = ufl.Measure("dx", domain=jm.mesh, subdomain_data=jm.cell_tags)
     B = {
         b: comm.allreduce(
@@ -424,10 +427,10 @@ def test_config_toml_records_the_solver_settings(tmp_path):
     )
     config = run_config.load(path)
     assert config.solver.linear.max_iterations == 300
-    recorded = simulate.config_text(config)
+    recorded = run_config.config_text(config)
     assert recorded.startswith(path.read_text())
     # Every open reading of the paper, defaults included, as comments that load as nothing.
-    for key, value in simulate.readings(config).items():
+    for key, value in run_config.readings(config).items():
         if value is not None:
             assert f"#   {key} = " in recorded
     assert run_config.parse(tomllib.loads(recorded), path) == config
@@ -435,7 +438,7 @@ def test_config_toml_records_the_solver_settings(tmp_path):
     changed = dataclasses.replace(
         config, solver=dataclasses.replace(config.solver, quality=quality)
     )
-    text = simulate.config_text(changed)
+    text = run_config.config_text(changed)
     assert text.startswith(path.read_text())
     assert "# run with the solver overridden: Solvers(" in text and "remesh_below=0.3" in text
 
@@ -450,7 +453,7 @@ def test_substeps_of_biological_growth_add_up_to_the_step(comm, shared_tmp_path)
         comm=comm,
     )
     halves = configuration(phases=[{"kind": "biological", "steps": 2}])
-    halves = dataclasses.replace(halves, growth=dataclasses.replace(halves.growth, substeps=2))
+    halves = dataclasses.replace(halves, growth=halves.growth.replace(substeps=2))
     split = run(halves, shared_tmp_path / "n2", comm=comm)
     assert [(int(r["step"]), int(r["substep"])) for r in split] == [
         (0, 0),
@@ -474,7 +477,7 @@ def test_substeps_of_biological_growth_add_up_to_the_step(comm, shared_tmp_path)
 def test_resume_inside_a_step_equals_an_uninterrupted_run(comm, shared_tmp_path):
     """A run stopped after the first of two sub-steps of step 2 resumes there."""
     config = configuration(phases=[{"kind": "biological", "steps": 2}])
-    config = dataclasses.replace(config, growth=dataclasses.replace(config.growth, substeps=2))
+    config = dataclasses.replace(config, growth=config.growth.replace(substeps=2))
     out = shared_tmp_path / "mid-step"
     whole = run(config, out, comm=comm)
     comm.barrier()
@@ -497,7 +500,7 @@ def test_a_too_large_growth_increment_shortens_the_substep(comm, shared_tmp_path
     sub-steps a step took."""
     config = _one_static_step("bounded")
     config = dataclasses.replace(
-        config, growth=dataclasses.replace(config.growth, max_strain_increment=0.004)
+        config, growth=config.growth.replace(max_strain_increment=0.004)
     )
     folder = shared_tmp_path / "bounded"
     rows, substeps = batch.run_or_read(config, folder, comm)
@@ -523,13 +526,13 @@ def test_support_band_leaves_out_the_nodes_near_the_ends(comm):
     W = dolfinx.fem.functionspace(jm.mesh, ("Lagrange", 1))
     frames = models.layout(config.joint)
     band = 0.3
-    stimulated = simulate.stimulated_nodes(jm, W, frames, band)
+    stimulated = stimulated_nodes(jm, W, frames, band)
     y = W.tabulate_dof_coordinates()[:, 1]
     ends = [float(f.far_end[1]) for f in frames.values()]  # the proximal top, the distal bottom
     near = (y > max(ends) - band) | (y < min(ends) + band)
     assert np.array_equal(stimulated, ~near)
     assert near.any() or comm.size > 1
-    assert simulate.stimulated_nodes(jm, W, frames, 0.0) is None
+    assert stimulated_nodes(jm, W, frames, 0.0) is None
 
 
 def test_a_pose_the_grown_shape_cannot_press_is_named(comm):
@@ -540,7 +543,7 @@ def test_a_pose_the_grown_shape_cannot_press_is_named(comm):
     from models.tags import Body
 
     config = configuration(poses=HINGE_POSES)
-    jm = simulate.initial_mesh(config, comm)
+    jm = initial_mesh(config, comm)
     d = load_direction(config.joint_at("90"))
     across = 5.0 * np.array([-d[1], d[0]])
     move(jm.mesh, body_nodes(jm.mesh, jm.cell_tags, Body.DISTAL), shift=across)

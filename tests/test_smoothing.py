@@ -7,7 +7,7 @@ import pytest
 import ufl
 from mpi4py import MPI
 
-from growth.law import GrowthLawParameters, Phase, growth_rates
+from growth.law import GrowthLawParameters, LoadRegime, growth_rates
 from growth.smoothing import smoothed
 
 N = 64  # cells a side: P1's error in the damping factor is O((pi / N)^2), about 2e-3
@@ -67,10 +67,10 @@ def test_the_law_drives_growth_with_the_averaged_stimulus(space):
     mean = dolfinx.fem.Function(space)
     mean.x.array[:] = (poses[0].x.array + poses[1].x.array) / 2
     law = GrowthLawParameters(weight_per_MPa=2.0, stimulus_length_mm=0.1)
-    rates = growth_rates(cd, poses, Phase.DYNAMIC, law)
+    rates = growth_rates(cd, poses, LoadRegime.DYNAMIC, law)
     expected = -2.0 * 0.01 * smoothed(mean, 0.1).x.array
     np.testing.assert_allclose(rates.mechanical.x.array, expected, rtol=1e-12, atol=1e-15)
-    nodal = growth_rates(cd, poses, Phase.DYNAMIC, GrowthLawParameters(weight_per_MPa=2.0))
+    nodal = growth_rates(cd, poses, LoadRegime.DYNAMIC, GrowthLawParameters(weight_per_MPa=2.0))
     np.testing.assert_allclose(nodal.mechanical.x.array, -2.0 * 0.01 * mean.x.array, rtol=1e-14)
 
 

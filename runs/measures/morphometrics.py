@@ -25,20 +25,9 @@ import ufl
 from mpi4py import MPI
 
 from models import Body, Frame, Surface
-from models.mesh import entity_nodes
-from models.parallel import owned
-from models.tags import ARTICULAR, FAR_END, tagged
+from models.ends import facet_corners, far_end_centre, owned_facets
+from models.tags import ARTICULAR
 from runs.measures.profiles import ProfileMeasures, ProfileParameters, surface_profile
-
-
-def _owned_facets(mesh, facet_tags, tag) -> np.ndarray:
-    """The owned facets tagged `tag`: each facet once over the ranks."""
-    return owned(tagged(facet_tags, tag), mesh.topology.index_map(mesh.topology.dim - 1))
-
-
-def _corners(mesh, facets: np.ndarray) -> np.ndarray:
-    """Vertex coordinates (facets, vertices, 3) of facets."""
-    return mesh.geometry.x[entity_nodes(mesh, mesh.topology.dim - 1, facets)]
 
 
 def _gather(comm: MPI.Comm, local: np.ndarray, width: int) -> np.ndarray:
@@ -49,7 +38,7 @@ def sagittal_outline(mesh, facet_tags, surface: Surface) -> np.ndarray:
     """Points (x, z) of a surface's section by the sagittal plane y = 0, on
     every rank. In 2D the surface is its own section."""
     tdim = mesh.topology.dim
-    corners = _corners(mesh, _owned_facets(mesh, facet_tags, surface))
+    corners = facet_corners(mesh, owned_facets(mesh, facet_tags, surface))
     if tdim == 2:
         return _gather(mesh.comm, corners[:, :, :2], 2)
     points = []
@@ -65,15 +54,6 @@ def sagittal_outline(mesh, facet_tags, surface: Surface) -> np.ndarray:
 def sagittal(v: np.ndarray) -> np.ndarray:
     """The (x, z) components of a 3D vector; 2D vectors are already so."""
     return v[[0, 2]] if len(v) == 3 else v
-
-
-def far_end_centre(mesh, facet_tags, body: Body) -> np.ndarray:
-    """Mean of the far-end facet vertices (gdim components), on every rank."""
-    gdim = mesh.geometry.dim
-    x = _corners(mesh, _owned_facets(mesh, facet_tags, FAR_END[body]))[:, :, :gdim]
-    total = mesh.comm.allreduce(x.reshape(-1, gdim).sum(axis=0), op=MPI.SUM)
-    count = mesh.comm.allreduce(x.shape[0] * x.shape[1], op=MPI.SUM)
-    return total / count
 
 
 @dataclass(frozen=True)

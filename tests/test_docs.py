@@ -1,5 +1,5 @@
-"""The documentation: its result tables are the benchmarks' files, and every
-file it links to is there."""
+"""The documentation: its result tables and the numbers its prose quotes are the
+benchmarks' files, every file it links to is there, and its pages stay short."""
 
 import pathlib
 import re
@@ -26,6 +26,52 @@ def test_a_results_block_without_its_file_is_named(tmp_path):
         docs.filled(text, tmp_path)
         == "a\n<!-- results: nothing.txt -->\n| new |\n<!-- /results -->\n"
     )
+
+
+def test_a_stale_value_is_found_and_rewritten(tmp_path):
+    """benchmarks/docs.py's inline values: a JSON path (keys, indices, KEY=VALUE
+    selectors), a CSV row and column, arithmetic on several; a page whose value
+    is older than its results file is stale until it is filled, and a value
+    whose path finds nothing is named."""
+    results = tmp_path / "results"
+    (results / "runs").mkdir(parents=True)
+    (results / "study.json").write_text(
+        '{"levels": [{"case": "h0.1", "depth": -5.838}, {"case": "h0.05", "depth": -9.249}]}'
+    )
+    (results / "runs" / "hinge.csv").write_text("step,wall_s\n1,10.5\n2,20.25\n")
+    ref = "study.json#/levels/case=h0.05/depth"
+    page = (
+        f"The plate ends at <!-- value: {ref} fmt=.1f -->-9.0<!-- /value --> um,\n"
+        "<!-- value: abs(study.json#/levels/1/depth / study.json#/levels/0/depth) fmt=.2f -->"
+        "1.58<!-- /value --> times the coarse one, in "
+        "<!-- value: runs/hinge.csv#/-1/wall_s -->20.25<!-- /value --> s.\n"
+    )
+    docs_dir = tmp_path / "docs"
+    docs_dir.mkdir()
+    (docs_dir / "page.md").write_text(page)
+    assert docs.stale(docs_dir, results) == ["page.md"]
+    new = docs.filled(page, results)
+    assert "-->\u22129.2<!-- /value --> um" in new
+    assert "-->1.58<!-- /value -->" in new
+    assert new.count("<!-- value: ") == 3 and new.count("<!-- /value -->") == 3
+    (docs_dir / "page.md").write_text(new)
+    assert docs.stale(docs_dir, results) == []
+    (results / "study.json").write_text(
+        '{"levels": [{"case": "h0.1", "depth": -5.838}, {"case": "h0.05", "depth": -9.31}]}'
+    )
+    assert docs.stale(docs_dir, results) == ["page.md"]
+    with pytest.raises(KeyError, match="h0.025"):
+        docs.filled("<!-- value: study.json#/levels/case=h0.025/depth -->1<!-- /value -->", results)
+    with pytest.raises(FileNotFoundError, match="gone.json"):
+        docs.filled("<!-- value: gone.json#/a -->1<!-- /value -->", results)
+
+
+def test_every_page_is_short():
+    """Every page of docs/ under 400 lines, and the pages in all under 2500: a page
+    says what holds now, not how it was found."""
+    lines = {p.name: len(p.read_text().splitlines()) for p in ROOT.glob("docs/*.md")}
+    assert {name: n for name, n in lines.items() if n >= 400} == {}
+    assert sum(lines.values()) < 2500, lines
 
 
 @pytest.mark.parametrize("page", PAGES, ids=[str(p.relative_to(ROOT)) for p in PAGES])

@@ -28,7 +28,7 @@ import pathlib
 
 from mpi4py import MPI
 
-from runs.config import RunConfig, load
+from runs.config import RunConfig, load, with_options, with_phases
 from runs.measures.outcomes import growth_ratio
 from runs.provenance import code_version
 from runs.simulate import run, with_mesh_level
@@ -82,10 +82,8 @@ def varied(config: RunConfig, values: dict) -> RunConfig:
             {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(f"{phase.kind}.")}
         )
         phases.append(dataclasses.replace(phase, growth=tuple(sorted(own.items()))))
-    growth = config.growth.replace(**everywhere)
-    for phase in phases:
-        dataclasses.replace(growth.stepping, **dict(phase.growth))  # a bad value stops here
-    return dataclasses.replace(config, growth=growth, phases=tuple(phases))
+    config = with_options(config, {f"growth.{k}": v for k, v in everywhere.items()})
+    return with_phases(config, tuple(phases))
 
 
 def study(

@@ -375,9 +375,7 @@ def parse(data: dict, source: pathlib.Path | None = None) -> RunConfig:
         )
     with _rekeyed("growth."):
         growth = GrowthParameters.from_table(growth_table)
-    for i, phase in enumerate(phases):
-        with _rekeyed(f"phases[{i}].growth."):
-            dataclasses.replace(growth.stepping, **dict(phase.growth))
+    _check_stepping(growth, phases)
     loading_table = _only(
         "loading", data.get("loading", {}), {"indentation_mm", "pivot", "direction"}
     )
@@ -458,6 +456,23 @@ def with_options(config: RunConfig, options: dict) -> RunConfig:
         joint = joint.replace(capsule=_capsule(options["geometry.capsule"]))
     _check_pressable(joint, config.phases, config.poses)
     return dataclasses.replace(config, joint=joint, growth=growth)
+
+
+def with_phases(config: RunConfig, phases: tuple[Phase, ...]) -> RunConfig:
+    """The run with other phases (their own stepping, say), checked as a file's are.
+
+    Raises:
+        ConfigError: a phase's stepping key out of range, named
+            (`phases[1].growth.tolerance`).
+    """
+    _check_stepping(config.growth, phases)
+    return dataclasses.replace(config, phases=tuple(phases))
+
+
+def _check_stepping(growth: GrowthParameters, phases) -> None:
+    for i, phase in enumerate(phases):
+        with _rekeyed(f"phases[{i}].growth."):
+            dataclasses.replace(growth.stepping, **dict(phase.growth))
 
 
 def _check_pressable(joint: models.Joint, phases, poses: dict) -> None:

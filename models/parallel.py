@@ -74,3 +74,58 @@ def on_rank(
     if message is not None:
         raise error(message) from original
     return result
+
+
+# A stop asked for by a signal. Every rank hears the signal at its own moment, in
+# the middle of different work; a rank that stopped there alone would leave the
+# others waiting. So the handler only notes it, and the ranks stop together at the
+# next stop point, a collective call between two pieces of work (an active-set
+# pass, a sub-step), where nothing is half written. mpirun kills its ranks soon
+# after it passes SIGTERM or SIGINT on, but passes SIGUSR1 and SIGUSR2 without
+# killing them: env/run turns the first two into the second two.
+STOP_SIGNALS = {"SIGTERM": "SIGTERM", "SIGINT": "SIGINT", "SIGUSR1": "SIGTERM", "SIGUSR2": "SIGINT"}
+_asked: list[str] = []
+_listening = False
+
+
+class StopRequested(Exception):
+    """A stop asked for by `signal` (its name), raised on every rank alike."""
+
+    def __init__(self, signal: str):
+        super().__init__(f"stopped on {signal}")
+        self.signal = signal
+
+
+def listen_for_stop() -> None:
+    """Note the stop signals (STOP_SIGNALS) instead of dying of them, from now on
+    (on every rank: stop_point is collective once any rank listens)."""
+    import signal
+
+    global _listening
+
+    def note(signum, frame):
+        _asked.append(STOP_SIGNALS[signal.Signals(signum).name])
+
+    for name in STOP_SIGNALS:
+        signal.signal(getattr(signal, name), note)
+    _listening = True
+
+
+def stop_listening() -> None:
+    """Ignore the stop signals from now on: once the work has ended, a stop has
+    nothing to stop (and Python's own end would otherwise die of one)."""
+    import signal
+
+    for name in STOP_SIGNALS:
+        signal.signal(getattr(signal, name), signal.SIG_IGN)
+
+
+def stop_point(comm: MPI.Comm) -> None:
+    """Raise StopRequested on every rank if a stop was asked for on any (collective
+    where listen_for_stop was called; nothing otherwise)."""
+    if not _listening:
+        return
+    asked = comm.allgather(_asked[0] if _asked else None)
+    signal = next((a for a in asked if a is not None), None)
+    if signal is not None:
+        raise StopRequested(signal)

@@ -21,7 +21,7 @@ from mpi4py import MPI
 from models.mesh import JointMesh, add_gathered, distribute, gather_tagged_nodes, gmsh_session
 from models.parallel import on_rank
 from models.parameters import Joint
-from runs.atomic import replace_atomically, write_text_atomically
+from runs.atomic import replace_atomically, write_on_rank, write_text_atomically
 
 
 class CheckpointError(RuntimeError):
@@ -51,10 +51,8 @@ def save(jm: JointMesh, path: pathlib.Path, rank: int = 0) -> None:
         gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
         gmsh.write(str(tmp))
 
-    with gmsh_session(comm, "checkpoint", rank) as session:
-        session.on_rank(
-            lambda: replace_atomically(write, path), f"cannot write the checkpoint {path}"
-        )
+    with gmsh_session(comm, "checkpoint", rank):
+        write_on_rank(comm, path, lambda: replace_atomically(write, path), rank)
     comm.barrier()
 
 
@@ -91,7 +89,7 @@ def save_arrays(path: pathlib.Path, arrays: dict[str, np.ndarray], comm: MPI.Com
 
         replace_atomically(to, path)
 
-    on_rank(comm, 0, write, CheckpointError, f"cannot write {path}")
+    write_on_rank(comm, path, write)
 
 
 def load_arrays(path: pathlib.Path) -> dict[str, np.ndarray]:
@@ -109,13 +107,8 @@ def load_arrays(path: pathlib.Path) -> dict[str, np.ndarray]:
 
 def write_state(path: pathlib.Path, state: dict, comm: MPI.Comm) -> None:
     """Write the run's state (JSON) from rank 0, atomically (collective)."""
-    on_rank(
-        comm,
-        0,
-        lambda: write_text_atomically(path, json.dumps(state, indent=2, sort_keys=True) + "\n"),
-        CheckpointError,
-        f"cannot write {path}",
-    )
+    text = json.dumps(state, indent=2, sort_keys=True) + "\n"
+    write_on_rank(comm, path, lambda: write_text_atomically(path, text))
     comm.barrier()
 
 

@@ -28,7 +28,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import pathlib
+import shlex
 import sys
 import time
 import traceback
@@ -45,10 +47,10 @@ from growth.realign import approach_distance
 from growth.step import grown_dofs, largest
 from models import MeshError, ParameterError
 from models.layout import load_direction
-from models.parallel import on_rank
+from models.parallel import StopRequested, listen_for_stop, on_rank, stop_listening, stop_point
 from models.tags import RUDIMENTS
 from runs import checkpoint
-from runs.atomic import WriteError, write_text_atomically
+from runs.atomic import WriteError, end_process, write_on_rank, write_text_atomically
 from runs.config import RunConfig, config_text, load
 from runs.metrics import (
     columns,
@@ -58,7 +60,15 @@ from runs.metrics import (
     write_metrics,
     write_profiles,
 )
-from runs.output import SubstepFiles, at_geometry, step_name, substep_fields, write_substep
+from runs.output import (
+    SubstepFiles,
+    at_geometry,
+    keep_state,
+    kept_states,
+    step_name,
+    substep_fields,
+    write_substep,
+)
 from runs.provenance import versions
 from runs.sandbox import lost_on_exit
 from runs.zones import initial_mesh, remesh_run, rudiments_only
@@ -105,13 +115,14 @@ def _start(
         write_text_atomically(out / "versions.json", json.dumps(stack, indent=2) + "\n")
         write_metrics(out / "metrics.csv", cols, rows)
 
-    on_rank(comm, 0, write_start, WriteError, f"cannot write the start of the run in {out}")
+    write_on_rank(comm, out, write_start)
     state = {
         "completed_steps": 0,
         "completed_substeps": 0,
         "rest_approach_mm": rest_approach,
         "mesh": "checkpoint/step-0000.msh",
     }
+    keep_state(out, state, comm)
     checkpoint.write_state(out / "state.json", state, comm)
     return state
 
@@ -180,19 +191,60 @@ def run(
     # Rows past the last completed sub-step were written by a run stopped before
     # its state: they are recomputed.
     rows = [r for r in read_metrics(out / "metrics.csv") if _done(r, state)]
-    # Each pose starts from the state its last solve ended in, kept with the checkpoint.
-    warm = (
-        from_arrays(checkpoint.load_arrays(out / state["warm_start"]))
-        if state.get("warm_start")
-        else {}
-    )
+    warm = None  # the poses' last states: read with the first checkpoint
     while _time_done(state) < last - 1e-9:
+        stop_point(comm)
         started = time.perf_counter()
-        grown = _grow_substep(the_run, state, warm)
+        try:
+            jm = checkpoint.load(rudiments_only(config.joint), out / state["mesh"], comm)
+            if warm is None:
+                # Each pose starts from the state its last solve ended in, kept with
+                # the checkpoint.
+                warm = _warm_of(out, state)
+        except checkpoint.CheckpointError as error:
+            state = _fall_back(the_run, state, error)
+            rows = [r for r in rows if _done(r, state)]
+            warm = None
+            continue
+        grown = _grow_substep(the_run, state, jm, warm)
         row = _substep_row(the_run, grown)
         jm, row["remesh_s"] = _remesh_if_worn(the_run, grown, warm)
         state = _save_substep(the_run, state, jm, grown, row, rows, warm, started)
     return read_metrics(out / "metrics.csv")
+
+
+def _warm_of(out: pathlib.Path, state: dict) -> dict:
+    """The poses' contact states that `state` keeps, by name (none without warm starts)."""
+    if not state.get("warm_start"):
+        return {}
+    return from_arrays(checkpoint.load_arrays(out / state["warm_start"]))
+
+
+def _fall_back(the_run: _Run, state: dict, error: checkpoint.CheckpointError) -> dict:
+    """The state of the last completed sub-step before `state`'s, whose checkpoint
+    could not be read (`error`): each sub-step keeps its state beside its checkpoint
+    (runs/output.py), so a damaged last checkpoint costs the sub-steps since the one
+    before it, and the run goes on from there as an uninterrupted one did.
+
+    Raises:
+        RunError: where no earlier sub-step kept its state.
+    """
+    out, comm = the_run.out, the_run.comm
+    step = state["completed_steps"] + 1
+    earlier = [s for s in kept_states(out) if _time_done(s) < _time_done(state) - 1e-9]
+    if not earlier:
+        raise RunError(
+            f"{the_run.config.name} step {step}: cannot start from the last completed step: "
+            f"{error} (--resume needs the files of the run as it left them)"
+        ) from error
+    before = max(earlier, key=_time_done)
+    if comm.rank == 0:
+        print(
+            f"[{the_run.config.name}] {error}: going on from {before['mesh']} "
+            f"(t = {_time_done(before):.6g} steps), the last intact sub-step before it",
+            flush=True,
+        )
+    return before
 
 
 def _open(the_run: _Run, resume: bool, last: float) -> dict:
@@ -239,24 +291,17 @@ def _note_resume(out: pathlib.Path, time_steps: float, comm: MPI.Comm) -> None:
         stack["resumed"] = [*stack.get("resumed", []), entry]
         write_text_atomically(path, json.dumps(stack, indent=2) + "\n")
 
-    on_rank(comm, 0, write, WriteError, f"cannot note the resume in {out / 'versions.json'}")
+    write_on_rank(comm, out / "versions.json", write)
 
 
-def _grow_substep(the_run: _Run, state: dict, warm: dict) -> _Grown:
-    """The next sub-step from the last completed one on disk: its mesh read back, its
-    rates evaluated and the integrator's sub-step grown."""
-    config, comm = the_run.config, the_run.comm
+def _grow_substep(the_run: _Run, state: dict, jm: models.JointMesh, warm: dict) -> _Grown:
+    """The next sub-step from the last completed one, whose mesh `jm` was read back
+    from disk: its rates evaluated and the integrator's sub-step grown."""
+    config = the_run.config
     step, substep = state["completed_steps"] + 1, state.get("completed_substeps", 0) + 1
     control = config.control_of_step(step)
     n = control.substeps
     t = state.get("time_steps", step - 1 + (substep - 1) / n)
-    try:
-        jm = checkpoint.load(rudiments_only(config.joint), the_run.out / state["mesh"], comm)
-    except checkpoint.CheckpointError as error:
-        raise RunError(
-            f"{config.name} step {step}: cannot start from the last completed step: "
-            f"{error} (--resume needs the files of the run as it left them)"
-        ) from error
     phase = config.phase_of_step(step)
     where = f"{config.name} step {step}"
     if control.integrator == "heun" or n > 1 or t > step - 1:
@@ -395,7 +440,7 @@ def _save_substep(
         jm=jm,
         warm=warm,
     )
-    write_substep(out, files, the_run.cols, rows, state, new_state, started, comm)
+    write_substep(out, files, the_run.cols, rows, new_state, started, comm)
     if comm.rank == 0:
         phase = config.phase_of_step(grown.step)
         print(_progress(grown.where, phase.kind, grown.start.poses, grown.sub, row), flush=True)
@@ -426,8 +471,42 @@ def with_mesh_level(config: RunConfig, level: str) -> RunConfig:
     return dataclasses.replace(config, name=f"{config.name}-{level}", joint=joint)
 
 
+def _resume_command(argv: list[str], ranks: int) -> str:
+    """The command that resumes this run: its own, with --resume."""
+    command = ["python3", "-m", "runs.simulate", *argv]
+    if "--resume" not in argv:
+        command.append("--resume")
+    if ranks > 1:
+        command = ["mpirun", "-n", str(ranks), *command]
+    if "JOINT_ENV_SHARED" in os.environ:  # inside env/run
+        command = ["env/run", *command]
+    return shlex.join(command)
+
+
+def _kept(out: pathlib.Path, argv: list[str], ranks: int) -> str:
+    """What of the run in `out` is kept, and how to go on from it."""
+    try:
+        state = checkpoint.read_state(out / "state.json")
+    except checkpoint.CheckpointError:
+        state = None
+    command = _resume_command(argv, ranks)
+    if state is None:
+        return f"no sub-step of it is completed; `{command}` starts it"
+    step, substep = state["completed_steps"], state.get("completed_substeps", 0)
+    done = f"sub-step {substep} of step {step + 1}" if substep else f"step {step}"
+    return (
+        f"the run is kept in {out} up to {done} (t = {_time_done(state):.6g} steps), "
+        f"the last completed; `{command}` goes on from there"
+    )
+
+
+# The exit code of a run stopped as asked, as a shell reports a process the signal ended.
+STOP_EXIT = {"SIGTERM": 128 + 15, "SIGINT": 128 + 2}
+
+
 def main(argv: list[str] | None = None) -> int:
-    """The command line; returns the exit code (2: a named error, on every rank)."""
+    """The command line; returns the exit code (2: a named error, on every rank;
+    128 + the signal's number: a stop asked for by SIGTERM or SIGINT)."""
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -450,8 +529,11 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="override the configuration's mesh level; the run is named <name>-<level>",
     )
+    argv = sys.argv[1:] if argv is None else argv
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
+    listen_for_stop()
+    out = None
     try:
         config = load(args.config)
         if args.mesh is not None:
@@ -460,17 +542,18 @@ def main(argv: list[str] | None = None) -> int:
         if why is not None:
             # The run would write into the environment alone, and lose it all at its end.
             raise RunError(f"--out {args.out}: the run's files would be lost: {why}")
-        run(
-            config,
-            args.out / config.name,
-            resume=args.resume,
-            stop_after=args.stop_after,
-            comm=comm,
-        )
+        out = args.out / config.name
+        run(config, out, resume=args.resume, stop_after=args.stop_after, comm=comm)
+    except StopRequested as stop:  # on every rank alike, between two writes
+        if comm.rank == 0:
+            kept = _kept(out, argv, comm.size)
+            print(f"{stop}, the sub-step in progress dropped: {kept}", flush=True)
+        return STOP_EXIT[stop.signal]
     except NAMED_ERRORS as error:
         # Raised on every rank alike (models/parallel.py): all stop cleanly.
         if comm.rank == 0:
-            print(f"error: {error}", flush=True)
+            kept = f"; {_kept(out, argv, comm.size)}" if isinstance(error, WriteError) else ""
+            print(f"error: {error}{kept}", flush=True)
         return 2
     except Exception:
         # An unforeseen error, perhaps on one rank only, would leave the others
@@ -482,4 +565,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    code = main()
+    stop_listening()
+    raise SystemExit(end_process(code, MPI.COMM_WORLD))

@@ -56,7 +56,7 @@ from dolfinx.fem import petsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from models.parallel import owned, owned_tags
+from models.parallel import owned, owned_tags, stop_point
 from models.validation import check, choice, flag, is_whole, number, positive, whole
 from solvers import linear, pairing, warm_start
 from solvers.elasticity import Elasticity, dirichlet, displacement_space, rigid_body_modes
@@ -503,6 +503,7 @@ class ContactSolver:
         krylov, t_assemble, t_solve, passes = [], 0.0, 0.0, []
         try:
             for iteration in range(1, p.max_active_set_iterations + 1):
+                stop_point(self.comm)  # a stop asked for drops the pose here
                 self.ksp.setTolerances(rtol=rtol)
                 try:
                     try:

@@ -15,7 +15,7 @@ import models
 from growth.density import CUBIC, DensityParameters
 from growth.joint import density_field, stimulated_nodes
 from models.tags import RUDIMENTS
-from runs import batch, checkpoint
+from runs import batch, checkpoint, output
 from runs import config as run_config
 from runs.metrics import is_timing
 from runs.provenance import code_version
@@ -346,7 +346,7 @@ def test_a_phase_grows_with_its_own_stepping(comm, shared_tmp_path):
 
 def test_warm_poses_resume_from_the_checkpointed_states(comm, shared_tmp_path):
     """solver.contact.warm_start: each pose starts from the state its last solve ended
-    in, kept beside the checkpoint (the last one alone); a run stopped after a
+    in, kept beside each sub-step's checkpoint; a run stopped after a
     sub-step resumes with its poses warm from the file, to the numbers and meshes of
     the uninterrupted run, digit for digit, "heun"'s predictor poses included."""
     config = hinge_configuration(biological_share=0.8, integrator="heun", tolerance=0.01)
@@ -357,9 +357,10 @@ def test_warm_poses_resume_from_the_checkpointed_states(comm, shared_tmp_path):
     run(config, part, stop_after=0.5, comm=comm)
     state = checkpoint.read_state(part / "state.json")
     assert state["warm_start"].endswith(".warm.npz") and (part / state["warm_start"]).is_file()
-    assert sorted(p.name for p in (part / "checkpoint").glob("*.warm.npz")) == [
-        pathlib.Path(state["warm_start"]).name
-    ]
+    # Each sub-step keeps its own, beside its checkpoint and its state: a resume whose
+    # last checkpoint is damaged goes on warm from the one before it.
+    for kept in output.kept_states(part)[1:]:
+        assert (part / kept["warm_start"]).is_file(), kept
     resumed = run(config, part, resume=True, comm=comm)
     assert numbers(resumed) == numbers(whole)
     final = pathlib.Path("checkpoint") / "step-0002.msh"

@@ -613,6 +613,7 @@ class ContactSolver:
         pressure = np.where(pressed, trial, 0.0)
         result = self._result(pressure, active, W, penetration, iteration, krylov)
         result.active, result.multiplier = active, multiplier
+        result.load_displacement_mm = np.asarray(load_displacement_mm, dtype=float)
         result.state, result.warm = self._state(active, multiplier), warm is not None
         result.timings = dict(
             self.setup_times,

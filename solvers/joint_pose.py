@@ -73,7 +73,8 @@ class Pose:
     capsule_force_mN: float = 0.0  # on the capsule from both rudiments
     # Seconds: into_pose_s (turn and bring to touch), capsule_s (its mesh), then the
     # contact solver's (ContactResult.timings: pairing, assembly, per active-set pass),
-    # and solve_s, the whole of load_pose.
+    # and solve_s, the whole of load_pose; with `floor`, floor_s and
+    # floor_krylov_iterations: one cold elastic solve of the final operator.
     timings: dict = field(default_factory=dict)
     # The whole state the solve ended in (solvers/warm_start.py), for the pose's next solve;
     # None without solver.contact.warm_start. `warm`: whether this solve started from one.
@@ -165,6 +166,7 @@ def load_pose(
     solver_parameters: PoseSolvers,
     label: str,
     warm: ContactState | None = None,
+    floor: bool = False,
 ) -> Pose:
     """Solve the contact problem of one pose; the mesh is left as it was.
 
@@ -178,6 +180,9 @@ def load_pose(
         warm: the state the pose's last solve ended in (Pose.contact_state), on a mesh
             of this topology; None starts from the rigid guess, as does a joint with a
             capsule.
+        floor: also time the pose's floor, once solved: one elastic solve of its final
+            operator (settled set and multipliers) from u = 0 with its preconditioner
+            set up afresh, what any pose costs at least (benchmarks/pose_floor.py).
 
     Returns:
         What the pose gave.
@@ -221,6 +226,16 @@ def load_pose(
                 warm=warm if capsule is None else None,
             )
             rudiment_pair = solver.pairs.pair == 0
+            floor_timings = {}
+            if floor:
+                floor_started = time.perf_counter()
+                its, _, _ = solver.solve_fixed_set(
+                    result.load_displacement_mm, result.active, result.multiplier
+                )
+                floor_timings = {
+                    "floor_s": time.perf_counter() - floor_started,
+                    "floor_krylov_iterations": its,
+                }
         finally:
             solver.destroy()
         if not result.pair_areas_mm2[0] > 0:
@@ -258,7 +273,8 @@ def load_pose(
                 "into_pose_s": posed_at - started,
                 "capsule_s": meshed_at - posed_at,
                 **result.timings,
-                "solve_s": time.perf_counter() - started,
+                "solve_s": time.perf_counter() - started - floor_timings.get("floor_s", 0.0),
+                **floor_timings,
             },
             gathered(result.state, mesh.comm) if keeps_state else None,
             result.warm,

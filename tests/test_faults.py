@@ -263,8 +263,8 @@ def _long(path):
     return longer
 
 
-def _launch(path, out, *extra):
-    command = ["env/run", "mpirun", "-n", "2", sys.executable, "-m", "runs.simulate"]
+def _launch(path, out, *extra, ranks=2):
+    command = ["env/run", "mpirun", "-n", str(ranks), sys.executable, "-m", "runs.simulate"]
     command += [str(path), "--out", str(out), *extra]
     env = dict(os.environ, JOINT_ENV="host")
     return subprocess.Popen(
@@ -297,13 +297,14 @@ def _time_done(state_path):
 
 
 @pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="starts its own mpirun: serial pass only")
-def test_a_stop_asked_for_is_a_clean_stop_that_resumes_digit_for_digit(case, tmp_path):
-    """SIGTERM (and SIGINT) sent to the process group of `env/run mpirun -n 2 ...`
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_a_stop_asked_for_is_a_clean_stop_that_resumes_digit_for_digit(ranks, case, tmp_path):
+    """SIGTERM (and SIGINT) sent to the process group of `env/run mpirun -n R ...`
     while the run grows: the ranks drop the sub-step in progress, say what is kept
     and how to go on, and exit with 128 + the signal; the resume matches an
-    uninterrupted 2-rank run digit for digit."""
+    uninterrupted run on as many ranks digit for digit."""
     path = _long(case[0])
-    code, printed = _finish(_launch(path, tmp_path / "whole"))
+    code, printed = _finish(_launch(path, tmp_path / "whole", ranks=ranks))
     assert code == 0, printed
     whole = numbers(read_metrics(tmp_path / "whole" / "faulty" / "metrics.csv"))
     # Where the stop comes: in the first sub-step (the run's start written), in the
@@ -314,7 +315,7 @@ def test_a_stop_asked_for_is_a_clean_stop_that_resumes_digit_for_digit(case, tmp
         [(signal.SIGTERM, 0.0), (signal.SIGTERM, 1.0), (signal.SIGINT, 6.0)]
     ):
         out = tmp_path / f"stopped-{n}"
-        process = _launch(path, out)
+        process = _launch(path, out, ranks=ranks)
         state = out / "faulty" / "state.json"
         started = time.monotonic()
         while _time_done(state) < after and process.poll() is None:
@@ -332,7 +333,7 @@ def test_a_stop_asked_for_is_a_clean_stop_that_resumes_digit_for_digit(case, tmp
         name = signal.Signals(sig).name
         assert len(said) == 1 and said[0].startswith(f"stopped on {name}"), printed
         assert f"--out {out} --resume` goes on from there" in said[0], said
-        code, printed = _finish(_launch(path, out, "--resume"))
+        code, printed = _finish(_launch(path, out, "--resume", ranks=ranks))
         assert code == 0, printed
         assert numbers(read_metrics(out / "faulty" / "metrics.csv")) == whole
         stopped += 1

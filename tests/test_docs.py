@@ -48,18 +48,18 @@ def test_a_stale_value_is_found_and_rewritten(tmp_path):
     )
     docs_dir = tmp_path / "docs"
     docs_dir.mkdir()
-    (docs_dir / "page.md").write_text(page)
-    assert docs.stale(docs_dir, results) == ["page.md"]
+    (docs_dir / "results.md").write_text(page)
+    assert docs.stale(docs_dir, results) == ["results.md"]
     new = docs.filled(page, results)
     assert "-->\u22129.2<!-- /value --> um" in new
     assert "-->1.58<!-- /value -->" in new
     assert new.count("<!-- value: ") == 3 and new.count("<!-- /value -->") == 3
-    (docs_dir / "page.md").write_text(new)
+    (docs_dir / "results.md").write_text(new)
     assert docs.stale(docs_dir, results) == []
     (results / "study.json").write_text(
         '{"levels": [{"case": "h0.1", "depth": -5.838}, {"case": "h0.05", "depth": -9.31}]}'
     )
-    assert docs.stale(docs_dir, results) == ["page.md"]
+    assert docs.stale(docs_dir, results) == ["results.md"]
     with pytest.raises(KeyError, match="h0.025"):
         docs.filled("<!-- value: study.json#/levels/case=h0.025/depth -->1<!-- /value -->", results)
     with pytest.raises(FileNotFoundError, match="gone.json"):

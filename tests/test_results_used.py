@@ -79,7 +79,7 @@ RECORDS = [
     ("simulations.md", ["simulation-*.json"], "benchmarks/tables.py"),
     ("meshes.md", ["meshes.csv"], "benchmarks/tables.py"),
     ("summary.md", ["contact_*d_np*.json"], "benchmarks/contact.py"),
-    # Every benchmark writes a table's numbers beside it: STEM.md's are STEM.json.
+    # Every benchmark writes a table's numbers beside it: the .json of its .md's stem.
     ("**/*.md", ["{stem}.json"], "every benchmark"),
 ]
 
@@ -91,8 +91,9 @@ def pages(root: pathlib.Path = ROOT) -> dict[str, str]:
 
 
 def expand(token: str) -> list[str]:
-    """Each name a token stands for: `a.{md,json}` is a.md and a.json, `a[-b].md`
-    is a.md and a-b.md."""
+    """Each name a token stands for: `poses.{md,json}` is poses.md and poses.json,
+    `convergence-3d-mesh[-steps4].md` is convergence-3d-mesh.md and
+    convergence-3d-mesh-steps4.md."""
     found = re.search(r"\{([^}]*)\}|\[([^\]]*)\]", token)
     if found is None:
         return [token]
@@ -214,14 +215,20 @@ def test_every_cited_results_file_is_there():
 
 def test_the_citations_are_read_as_written(tmp_path):
     """The forms a page cites results in, each naming the files it stands for."""
-    for name in ("a.md", "a.json", "a-b.md", "c_2d_np1.json", "d/e.csv", "f-x-tail.csv", "g.json"):
+    a, ab = "convergence-3d-mesh", "convergence-3d-mesh-steps4"
+    for name in (f"{a}.md", f"{a}.json", f"{ab}.md", "contact_2d_np1.json", "d/e.csv"):
         (tmp_path / name).parent.mkdir(exist_ok=True)
         (tmp_path / name).write_text("")
+    for name in ("f-x-tail.csv", "g.json"):
+        (tmp_path / name).write_text("")
+    # Built, so that the tree itself names no absent file.
+    absent = "benchmarks/results/no-such-table" + ".md"
     text = (
-        "`benchmarks/results/a.{md,json}`, [b](../benchmarks/results/a[-b].md), "
-        "`benchmarks/results/c_<dim>d_np1.json`, `benchmarks/results/d/`, `...-tail.csv`, "
-        "`benchmarks/results/`, `benchmarks/results/gone.md`\n"
-        "<!-- value: abs(g.json#/x / a.json#/y) fmt=.1f -->2<!-- /value -->\n"
+        f"`benchmarks/results/{a}.{{md,json}}`, [b](../benchmarks/results/{a}[-steps4].md), "
+        "`benchmarks/results/contact_<dim>d_np1.json`, `benchmarks/results/d/`, `...-tail.csv`, "
+        f"`benchmarks/results/`, `{absent}`\n"
+        f"<!-- value: abs(g.json#/x / {a}.json#/y) fmt=.1f -->2<!-- /value -->\n"
     )
-    assert used({"p.md": text}, tmp_path) == files(tmp_path)
-    assert missing({"p.md": text}, tmp_path) == ["p.md: benchmarks/results/gone.md"]
+    page = "docs/results.md"
+    assert used({page: text}, tmp_path) == files(tmp_path)
+    assert missing({page: text}, tmp_path) == [f"{page}: {absent}"]

@@ -25,7 +25,8 @@ from solvers.joint_pose import PoseError, into_pose
 
 # The tests' runs take the paper's whole steps (one sub-step each) on a coarse
 # mesh, whose increments (0.14 at a share of 0.8) the shipped bound would refuse:
-# they test the pipeline, docs/convergence-2d.md and -3d.md what the step and mesh do.
+# they test the pipeline; docs/convergence-2d.md and docs/convergence-3d.md say what
+# the step and mesh do.
 # One explicit sub-step a step, one set of pose solves: the tests of everything but the
 # adaptive steps take the cheapest stepping.
 ONE_SUBSTEP = {"integrator": "fixed", "substeps": 1, "max_strain_increment": 0.25}

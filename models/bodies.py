@@ -24,7 +24,9 @@ from models.validation import ParameterError
 _Z = np.array([0.0, 0.0, 1.0])
 
 
-class _Rudiment(Protocol):
+class RudimentSize(Protocol):
+    """A rudiment's size (models.parameters.Rudiment)."""
+
     @property
     def radius_mm(self) -> float: ...
     @property
@@ -42,7 +44,7 @@ class Bodies(Protocol):
     """What a shape's size reads of a joint (models.parameters.Joint)."""
 
     @property
-    def rudiment(self) -> _Rudiment: ...
+    def rudiment(self) -> RudimentSize: ...
     @property
     def plate(self) -> _Plate: ...
 

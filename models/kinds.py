@@ -24,7 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
-from models.bodies import PLATE, RUDIMENT, Shape
+from models.bodies import PLATE, RUDIMENT, RudimentSize, Shape
 from models.frame import Frame
 from models.tags import Body
 
@@ -36,16 +36,11 @@ ANGLES = ("sagittal_deg", "frontal_deg")
 SECTION_ANGLES = ("sagittal_deg",)
 
 
-class _Rudiment(Protocol):
-    @property
-    def radius_mm(self) -> float: ...
-
-
 class Spacing(Protocol):
     """What a kind's placement reads of a joint (models.parameters.Joint)."""
 
     @property
-    def rudiment(self) -> _Rudiment: ...
+    def rudiment(self) -> RudimentSize: ...
     @property
     def gap_mm(self) -> float: ...
 

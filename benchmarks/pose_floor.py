@@ -32,6 +32,7 @@ import json
 import pathlib
 import sys
 from dataclasses import dataclass
+from typing import Callable
 
 from mpi4py import MPI
 
@@ -132,29 +133,38 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> None:
+def run_cases(
+    names: list[str],
+    measure: Callable[[str, pathlib.Path, MPI.Comm], dict],
+    markdown: Callable[[dict], str],
+    stem: str,
+    description: str,
+    argv: list[str] | None = None,
+) -> None:
+    """The command line of a benchmark of pose cases: measure the cases asked for
+    (`--cases`, all by default) with measure(name, work, comm), keep the last numbers
+    of the others, and write benchmarks/results/<stem>.json and its markdown."""
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        description=description, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--work", type=pathlib.Path, default=pathlib.Path("out/pose-floor"))
     parser.add_argument("--cases", nargs="*", default=None, help="some of CASES' names")
     parser.add_argument("--results", type=pathlib.Path, default=HERE / "results")
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
-    names = [c.name for c in CASES]
     unknown = sorted(set(args.cases or ()) - set(names))
     if unknown:
         raise SystemExit(f"--cases: {', '.join(unknown)} not among {' '.join(names)}")
-    path = args.results / "pose-floor.json"
+    path = args.results / f"{stem}.json"
     # A case not measured now keeps its last numbers, so that the cases may be run
     # one job at a time.
     kept = json.loads(path.read_text())["cases"] if path.is_file() else []
     cases = {c["case"]: c for c in kept}
-    for case in CASES:
-        if args.cases is None or case.name in args.cases:
-            cases[case.name] = dict(measure(case, args.work, comm), code=code_version())
+    for name in names:
+        if args.cases is None or name in args.cases:
+            cases[name] = dict(measure(name, args.work, comm), code=code_version())
             if comm.rank == 0:
-                print(f"[pose-floor] {cases[case.name]}", flush=True)
+                print(f"[{stem}] {cases[name]}", flush=True)
     result = {
         "code": code_version(),
         "ranks": comm.size,
@@ -166,5 +176,9 @@ def main(argv: list[str] | None = None) -> None:
         print(markdown(result), flush=True)
 
 
+def _measure_named(name: str, work: pathlib.Path, comm: MPI.Comm) -> dict:
+    return measure(next(c for c in CASES if c.name == name), work, comm)
+
+
 if __name__ == "__main__":
-    main()
+    run_cases([c.name for c in CASES], _measure_named, markdown, "pose-floor", __doc__)

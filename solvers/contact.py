@@ -104,6 +104,11 @@ class ContactParameters:
     # has settled, and solve accurately once they meet penetration_rtol (then checked as
     # every solve is): fewer accurate solves, but multipliers that follow the loose path.
     loose_multiplier_updates: bool = False
+    # Take the first augmented-Lagrangian update from the loose solve that settled the set
+    # (its penalty pressures), then solve accurately: one accurate solve fewer than from
+    # zero multipliers. The multipliers' fixed point is the same; their start, and the
+    # set's path from there, carry that solve's error (its preconditioner's, its ranks').
+    first_update_loose: bool = False
     # Start a solve from the state a solve of a nearby problem left (solvers/warm_start.py):
     # the same pose a sub-step earlier. It took a 2D hinge pose from 8 active-set passes to
     # 2, a 3D hinge pose at 90 degrees from 11 to 6 (0.57 of the time), one of the 3D static
@@ -126,6 +131,7 @@ class ContactParameters:
         number("initial_overlap_fraction", self.initial_overlap_fraction, 0.0, 1.0)
         flag("aggregate_bodies_apart", self.aggregate_bodies_apart)
         flag("loose_multiplier_updates", self.loose_multiplier_updates)
+        flag("first_update_loose", self.first_update_loose)
         flag("warm_start", self.warm_start)
 
 
@@ -577,7 +583,8 @@ class ContactSolver:
                     monitor(iteration, krylov[-1], changed, n_active, penetration)
                 if rtol > tight:
                     updating = p.loose_multiplier_updates and set_settled and not settled
-                    if not updating:
+                    seeding = p.first_update_loose and set_settled and not updating
+                    if not updating and not seeding:
                         # Loose solves move the set; by default the multipliers are updated
                         # from accurate solves alone, so that they carry none of the loose
                         # solves' errors (which differ with the preconditioner, and so with
@@ -587,6 +594,8 @@ class ContactSolver:
                         rtol = tight if set_settled else rtol
                         active = new_active
                         continue
+                    if seeding:
+                        rtol = tight
                 elif settled:
                     break
                 if p.augmented_lagrangian:

@@ -35,6 +35,13 @@ METHODS = ("auto", "pmg", "gamg", "mumps", "naive_gamg")
 # iterations held at far larger contrasts than 10 (docs/contact-solver.md, the capsule).
 # Once per preconditioner set-up, it is cheap.
 _ESTEIG = {"mg_levels_esteig_ksp_type": "cg", "mg_levels_esteig_ksp_max_it": 20}
+# Every multigrid level below the coarse one: 3 Chebyshev/Jacobi steps, with that estimate.
+LEVEL_SMOOTHING = {
+    "mg_levels_ksp_type": "chebyshev",
+    "mg_levels_pc_type": "jacobi",
+    "mg_levels_ksp_max_it": 3,
+    **_ESTEIG,
+}
 
 _DEFAULTS = {
     # Two-level p-multigrid: the quadratic displacement smoothed by Chebyshev/Jacobi, the
@@ -49,10 +56,7 @@ _DEFAULTS = {
         "ksp_type": "cg",
         "pc_type": "mg",
         "pc_mg_galerkin": "both",
-        "mg_levels_ksp_type": "chebyshev",
-        "mg_levels_pc_type": "jacobi",
-        "mg_levels_ksp_max_it": 3,
-        **_ESTEIG,
+        **LEVEL_SMOOTHING,
         "mg_coarse_ksp_type": "preonly",
         # Every rank factorises the whole linear level: MUMPS's parallel factorisation
         # is not reproducible run to run (its Krylov counts and forces differ), the
@@ -71,10 +75,7 @@ _DEFAULTS = {
         "pc_gamg_threshold": 0.02,
         "pc_gamg_coarse_eq_limit": 2000,
         "pc_gamg_square_graph": 1,
-        "mg_levels_ksp_type": "chebyshev",
-        "mg_levels_pc_type": "jacobi",
-        "mg_levels_ksp_max_it": 3,
-        **_ESTEIG,
+        **LEVEL_SMOOTHING,
     },
     "naive_gamg": {"ksp_type": "cg", "pc_type": "gamg"},
     "mumps": {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},

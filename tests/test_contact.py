@@ -237,11 +237,13 @@ def test_loose_first_iterations_reach_the_accurate_state(comm):
     assert sum(loose_its) < sum(its)
 
 
-def test_loose_multiplier_updates_end_at_the_accurate_state(comm):
+@pytest.mark.parametrize("option", ["loose_multiplier_updates", "first_update_loose"])
+def test_multipliers_from_loose_solves_end_at_the_accurate_state(comm, option):
     """loose_multiplier_updates: the multipliers follow the loose solves once the set has
-    settled, and one accurate solve ends; that state meets the same penetration bound,
-    so force and peak stress agree with the default path to it, in fewer accurate
-    solves (the passes at the tight tolerance)."""
+    settled, and one accurate solve ends; first_update_loose: their first update comes
+    from the loose solve that settled the set. Either state meets the same penetration
+    bound, so force and peak stress agree with the default path to it, in fewer
+    accurate solves (the passes at the tight tolerance)."""
     mesh, cells, facets = hertz_geometries.sphere_on_plane(
         comm, dim=2, h_contact_mm=0.01, zone_mm=0.1
     )
@@ -249,8 +251,9 @@ def test_loose_multiplier_updates_end_at_the_accurate_state(comm):
     tight = solver.ksp.getTolerances()[0]
     states = []
     for loose in (False, True):
-        solver.parameters = ContactParameters(loose_multiplier_updates=loose)
+        solver.parameters = ContactParameters(**{option: loose})
         passes = []
+
         def rtol_of_the_pass(*_):
             passes.append(solver.ksp.getTolerances()[0])
 
@@ -266,7 +269,7 @@ def test_loose_multiplier_updates_end_at_the_accurate_state(comm):
     solver.destroy()
     (force, peak, _, accurate), (loose_force, loose_peak, loose_gap, loose_accurate) = states
     print(
-        f"\naccurate solves: {accurate} by default, {loose_accurate} with loose updates; "
+        f"\naccurate solves: {accurate} by default, {loose_accurate} with {option}; "
         f"force {loose_force / force - 1:.1e}, peak {loose_peak / peak - 1:.1e}"
     )
     tolerance = ContactParameters().penetration_rtol

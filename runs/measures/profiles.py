@@ -260,7 +260,7 @@ class _Fit:
     residual_um: float
 
 
-def _circle_fit(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def circle_fit(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pratt's algebraic circle fit: (A, B, C, D) and the signed distances of the points.
 
     A circle, not a quadratic in the local tangent frame, because a circle is
@@ -347,7 +347,7 @@ class _Curve:
         half_width = max(half_width, float(np.sort(distance_along)[MIN_FIT_POINTS - 1]))
         near = distance_along <= half_width * (1 + 1e-9)
         centre = self.at(arc)
-        a, distance = _circle_fit(*((self.p[near] - centre) / half_width).T)
+        a, distance = circle_fit(*((self.p[near] - centre) / half_width).T)
         # Convex when the centre of the circle lies on the inner side, against
         # the normal (-tau_h, tau_t) that points to +h where the curve runs to +t.
         ahead, behind = min(arc + half_width, self.arc[-1]), max(arc - half_width, self.arc[0])

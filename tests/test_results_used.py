@@ -33,6 +33,11 @@ PREFIX = "benchmarks/results/"
 # (glob pattern under benchmarks/results/, who reads it, why).
 READ_BACKS = [
     (
+        "nodal-meshes-runs/**",
+        "benchmarks/nodal_meshes.py",
+        "each run's record, kept as its steps finish and read back for the table",
+    ),
+    (
         "sensitivity-2d.json",
         "Makefile, runs/report, benchmarks/sensitivity.py, tests/test_sensitivity.py",
         "the report's table of the sensitivity analyses (make report --sensitivity); "

@@ -1,0 +1,230 @@
+"""The paper's nodal sigma_h against the mesh: do the features it grows follow h?
+
+    env/run mpirun -n 2 python3 benchmarks/nodal_meshes.py [--runs NAME ...] [--levels H ...]
+    env/run python3 benchmarks/nodal_meshes.py --report-only
+
+Under `growth.stimulus_length_mm = 0` the growth law reads sigma_h at single
+nodes (docs/model.md), and the moving 3D joints grow pegs about a cell wide.
+If their width follows the mesh size h the feature is numerical; if it does not,
+the nodal reading has a length of its own. Each of RUNS runs at each of LEVELS
+under the nodal reading: to step 10 on the coarse and shipped meshes, and on a
+finer one to one full dynamic step past the contact's collapse (the first step
+at which a pose's contact area falls below one contact facet's, taken as an
+equilateral triangle of side h), or step 4 where it never collapses.
+
+Each run is resumed where it stopped (`--out`, default out/nodal-meshes), and
+its record is kept as it finishes a step: benchmarks/results/nodal-meshes-runs/
+<run>-nodal-h<h>/ holds its metrics.csv, config.toml and the profiles of its
+whole steps (profiles/step-NNNN.csv). From the records, per run and mesh:
+the smallest contact area of each pose, the largest peak compression of each
+pose, the tallest feature of each articular profile at the last step
+(runs/measures/features.py) and the largest growth rate (strain increment per
+step), written to benchmarks/results/nodal-meshes.{json,md,png}. Run it alone
+on the machine; a study longer than a session runs a run at a time (--runs,
+--levels).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import pathlib
+import shutil
+import sys
+
+from mpi4py import MPI
+
+HERE = pathlib.Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+import models  # noqa: E402
+from runs.config import load, with_options  # noqa: E402
+from runs.measures.features import tallest_feature  # noqa: E402
+from runs.metrics import read_metrics, read_profile  # noqa: E402
+from runs.provenance import code_version  # noqa: E402
+from runs.simulate import run  # noqa: E402
+
+RUNS = ("hinge-3d-share80", "ball_and_socket-3d-share80")
+# (size_mm, contact facets): the 3D study's coarse, shipped and fine levels.
+LEVELS = ((0.125, 4), (0.0625, 8), (0.03125, 16))
+NODAL = {"growth.stimulus_length_mm": 0.0}
+FULL_STEPS = 10  # on the two coarser levels
+FINE_MIN_STEPS = 4
+RECORDS = HERE / "results" / "nodal-meshes-runs"
+
+
+def configured(name: str, size_mm: float, facets: int):
+    """The shipped run under the nodal reading on the mesh (size_mm, facets)."""
+    config = with_options(load(name), NODAL)
+    mesh = models.MeshSize(size_mm=size_mm, contact_facets=facets)
+    config = dataclasses.replace(config, joint=config.joint.replace(mesh=mesh))
+    return dataclasses.replace(config, name=f"{name}-nodal-h{size_mm:g}")
+
+
+def facet_area_mm2(size_mm: float) -> float:
+    return math.sqrt(3) / 4 * size_mm**2
+
+
+def _poses(rows: list[dict]) -> list[str]:
+    suffix = "_contact_area_mm2"
+    return [k[len("pose_") : -len(suffix)] for k in rows[0] if k.endswith(suffix)]
+
+
+def _number(row: dict, key: str) -> float | None:
+    value = row.get(key)
+    return None if value in (None, "") else float(value)
+
+
+def collapse_step(rows: list[dict], size_mm: float) -> int | None:
+    """The step of the first sub-step at which a pose's contact area falls below one
+    contact facet's; None if none does."""
+    for r in rows[1:]:
+        areas = [_number(r, f"pose_{p}_contact_area_mm2") for p in _poses(rows)]
+        if any(a is not None and a < facet_area_mm2(size_mm) for a in areas):
+            return int(r["step"])
+    return None
+
+
+def steps_wanted(rows: list[dict], size_mm: float, finest: bool) -> int:
+    """How far the run goes: FULL_STEPS on the coarser levels; on the finest, one whole
+    dynamic step past the collapse (FINE_MIN_STEPS without one, or before it)."""
+    if not finest:
+        return FULL_STEPS
+    collapsed = collapse_step(rows, size_mm) if rows else None
+    return FINE_MIN_STEPS if collapsed is None else max(FINE_MIN_STEPS, collapsed + 1)
+
+
+def keep_record(out: pathlib.Path, record: pathlib.Path) -> None:
+    """Copy a run's metrics, configuration and whole-step profiles into its record."""
+    (record / "profiles").mkdir(parents=True, exist_ok=True)
+    for name in ("metrics.csv", "config.toml"):
+        shutil.copy2(out / name, record / name)
+    for profile in sorted((out / "profiles").glob("step-????.csv")):
+        shutil.copy2(profile, record / "profiles" / profile.name)
+
+
+def grow(name: str, size_mm: float, facets: int, out: pathlib.Path, comm: MPI.Comm) -> None:
+    """Run (or resume) one run at one level a whole step at a time, its record kept
+    after each, until it has gone as far as steps_wanted says."""
+    config = configured(name, size_mm, facets)
+    finest = size_mm == min(h for h, _ in LEVELS)
+    folder, record = out / config.name, RECORDS / config.name
+    while True:
+        done = max(_whole_steps(folder), default=0)
+        rows = read_metrics(folder / "metrics.csv")
+        if done >= min(steps_wanted(rows, size_mm, finest), config.steps):
+            return
+        run(config, folder, resume=True, stop_after=done + 1, comm=comm)
+        if comm.rank == 0:
+            keep_record(folder, record)
+        comm.Barrier()
+
+
+def _whole_steps(folder: pathlib.Path) -> list[int]:
+    """The steps whose last sub-step's profiles are written (profiles/step-NNNN.csv)."""
+    return [int(p.stem.split("-")[1]) for p in (folder / "profiles").glob("step-????.csv")]
+
+
+def measure(record: pathlib.Path, size_mm: float) -> dict:
+    """The numbers of one record (module docstring)."""
+    rows = read_metrics(record / "metrics.csv")
+    last = max(_whole_steps(record))
+    features = {}
+    for plane in ("sagittal", "frontal"):
+        for body, curve in read_profile(record, last, plane).items():
+            try:
+                feature = dataclasses.asdict(tallest_feature(curve["t_mm"], curve["h_mm"]))
+            except ValueError as error:
+                feature = {"error": str(error)}
+            features[f"{body}_{plane}"] = feature
+    poses = _poses(rows)
+
+    def extreme(key, pick):
+        values = [v for r in rows[1:] if (v := _number(r, key)) is not None]
+        return pick(values) if values else None
+
+    rates = [
+        _number(r, "max_strain_increment") / _number(r, "dt_steps")
+        for r in rows[1:]
+        if _number(r, "max_strain_increment") is not None and _number(r, "dt_steps")
+    ]
+    return {
+        "record": record.name,
+        "size_mm": size_mm,
+        "steps": last,
+        "collapse_step": collapse_step(rows, size_mm),
+        "facet_area_mm2": facet_area_mm2(size_mm),
+        "smallest_contact_area_mm2": {p: extreme(f"pose_{p}_contact_area_mm2", min) for p in poses},
+        "largest_peak_compression_MPa": {
+            p: extreme(f"pose_{p}_peak_compression_MPa", max) for p in poses
+        },
+        "tallest_feature": features,
+        "largest_growth_rate_per_step": max(rates, default=None),
+    }
+
+
+def markdown(result: dict) -> str:
+    lines = [
+        "The nodal sigma_h (growth.stimulus_length_mm = 0) against the mesh "
+        f"(benchmarks/nodal_meshes.py, code {result['code']}): the tallest feature of "
+        "each articular profile at the run's last step, its height (um) and width at "
+        "half height (mm).",
+        "",
+        "| run | h (mm) | steps | collapse | smallest area / facet | feature | height (um) "
+        "| width (mm) | width / h | growth rate / step |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for c in result["records"]:
+        areas = [a for a in c["smallest_contact_area_mm2"].values() if a is not None]
+        area = f"{min(areas) / c['facet_area_mm2']:.2f}" if areas else "-"
+        rate = c["largest_growth_rate_per_step"]
+        for where, f in c["tallest_feature"].items():
+            if "error" in f:
+                continue
+            lines.append(
+                f"| {c['record']} | {c['size_mm']:g} | {c['steps']} | "
+                f"{c['collapse_step'] or '-'} | {area} | {where} | {f['height_um']:.1f} | "
+                f"{f['width_mm']:.4f}{'' if f['bounded'] else ' (open)'} | "
+                f"{f['width_mm'] / c['size_mm']:.2f} | {rate:.4f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def report(results: pathlib.Path) -> None:
+    """The table of every record there is, to nodal-meshes.{json,md}."""
+    records = []
+    for name in RUNS:
+        for size_mm, _ in LEVELS:
+            record = RECORDS / f"{name}-nodal-h{size_mm:g}"
+            if _whole_steps(record):
+                records.append(measure(record, size_mm))
+    result = {"code": code_version(), "records": records}
+    (results / "nodal-meshes.json").write_text(json.dumps(result, indent=1) + "\n")
+    (results / "nodal-meshes.md").write_text(markdown(result))
+    print(markdown(result), flush=True)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--runs", nargs="+", choices=RUNS, default=list(RUNS))
+    sizes = [h for h, _ in LEVELS]
+    parser.add_argument("--levels", nargs="+", type=float, choices=sizes, default=sizes)
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/nodal-meshes"))
+    parser.add_argument("--report-only", action="store_true", help="run nothing: the table")
+    args = parser.parse_args(argv)
+    comm = MPI.COMM_WORLD
+    if not args.report_only:
+        for name in args.runs:
+            for size_mm, facets in LEVELS:
+                if size_mm in args.levels:
+                    grow(name, size_mm, facets, args.out, comm)
+    if comm.rank == 0:
+        report(HERE / "results")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,70 @@
+"""benchmarks/nodal_meshes.py: how far each run goes, and its table."""
+
+import math
+
+import pytest
+
+from benchmarks.nodal_meshes import (
+    FINE_MIN_STEPS,
+    FULL_STEPS,
+    collapse_step,
+    configured,
+    facet_area_mm2,
+    markdown,
+    steps_wanted,
+)
+
+
+def rows(areas_by_step):
+    """metrics rows: the initial one, then one sub-step a step with pose 45's area."""
+    out = [{"step": "0", "pose_45_contact_area_mm2": ""}]
+    out += [{"step": str(k), "pose_45_contact_area_mm2": str(a)} for k, a in areas_by_step]
+    return out
+
+
+def test_the_contact_collapses_where_its_area_falls_below_a_facets():
+    h = 0.0625
+    facet = math.sqrt(3) / 4 * h**2
+    assert facet_area_mm2(h) == pytest.approx(facet)
+    history = rows([(1, 10 * facet), (2, 2 * facet), (3, 0.5 * facet), (4, 0.1 * facet)])
+    assert collapse_step(history, h) == 3
+    assert collapse_step(rows([(1, 10 * facet)]), h) is None
+
+
+def test_the_finest_mesh_goes_one_whole_step_past_the_collapse():
+    h = 0.03125
+    facet = facet_area_mm2(h)
+    late = rows([(k, 10 * facet) for k in range(1, 5)] + [(5, 0.5 * facet)])
+    assert steps_wanted(late, h, finest=True) == 6
+    early = rows([(1, 0.5 * facet)])
+    assert steps_wanted(early, h, finest=True) == FINE_MIN_STEPS
+    assert steps_wanted(rows([(1, 10 * facet)]), h, finest=True) == FINE_MIN_STEPS
+    assert steps_wanted(late, h, finest=False) == FULL_STEPS
+
+
+def test_a_run_under_the_nodal_reading_names_its_mesh():
+    config = configured("hinge-3d-share80", 0.125, 4)
+    assert config.name == "hinge-3d-share80-nodal-h0.125"
+    assert config.growth.law.stimulus_length_mm == 0.0
+    assert (config.joint.mesh.size_mm, config.joint.mesh.contact_facets) == (0.125, 4)
+
+
+def test_the_table_gives_each_feature_its_width_in_cells():
+    record = {
+        "record": "hinge-3d-share80-nodal-h0.125",
+        "size_mm": 0.125,
+        "steps": 10,
+        "collapse_step": None,
+        "facet_area_mm2": 0.01,
+        "smallest_contact_area_mm2": {"45": 0.02, "90": None},
+        "largest_peak_compression_MPa": {"45": 0.1},
+        "tallest_feature": {
+            "distal_sagittal": {"height_um": 12.34, "width_mm": 0.25, "bounded": True},
+            "proximal_frontal": {"error": "too short"},
+        },
+        "largest_growth_rate_per_step": 0.0123,
+    }
+    text = markdown({"code": "c", "records": [record]})
+    row = "| hinge-3d-share80-nodal-h0.125 | 0.125 | 10 | - | 2.00 | distal_sagittal | 12.3 "
+    assert row + "| 0.2500 | 2.00 | 0.0123 |" in text
+    assert "proximal_frontal" not in text

@@ -9,8 +9,9 @@ If their width follows the mesh size h the feature is numerical; if it does not,
 the nodal reading has a length of its own. Each of RUNS runs at each of LEVELS
 under the nodal reading: to step 10 on the coarse and shipped meshes, and on a
 finer one to one full dynamic step past the contact's collapse (the first step
-at which a pose's contact area falls below one contact facet's, taken as an
-equilateral triangle of side h), or step 4 where it never collapses.
+at which a pose's contact area falls below one contact facet's, an equilateral
+triangle of the first mesh's size in its contact zones), or step 4 where it
+never collapses.
 
 Each run is resumed where it stopped (`--out`, default out/nodal-meshes), and
 its record is kept as it finishes a step: benchmarks/results/nodal-meshes-runs/
@@ -45,6 +46,7 @@ from runs.measures.features import tallest_feature  # noqa: E402
 from runs.metrics import read_metrics, read_profile  # noqa: E402
 from runs.provenance import code_version  # noqa: E402
 from runs.simulate import run  # noqa: E402
+from runs.zones import rudiments_only, run_zones  # noqa: E402
 
 RUNS = ("hinge-3d-share80", "ball_and_socket-3d-share80")
 # (size_mm, contact facets): the 3D study's coarse, shipped and fine levels.
@@ -63,8 +65,18 @@ def configured(name: str, size_mm: float, facets: int):
     return dataclasses.replace(config, name=f"{name}-nodal-h{size_mm:g}")
 
 
-def facet_area_mm2(size_mm: float) -> float:
-    return math.sqrt(3) / 4 * size_mm**2
+def facet_area_mm2(facet_mm: float) -> float:
+    """The area of an equilateral triangle of side facet_mm."""
+    return math.sqrt(3) / 4 * facet_mm**2
+
+
+def contact_facet_mm(config, comm: MPI.Comm) -> float:
+    """The size of the run's first mesh's facets in its contact zones: the smallest over
+    the zones of its poses (models/refinement.py), at most the articular size."""
+    jm = models.create_mesh(rudiments_only(config.joint), comm)
+    mesh = config.joint.mesh
+    sizes = [min(mesh.size_mm, z.facet_size_mm(mesh.contact_facets)) for z in run_zones(jm, config)]
+    return min(sizes, default=mesh.size_mm)
 
 
 def _poses(rows: list[dict]) -> list[str]:
@@ -77,22 +89,22 @@ def _number(row: dict, key: str) -> float | None:
     return None if value in (None, "") else float(value)
 
 
-def collapse_step(rows: list[dict], size_mm: float) -> int | None:
+def collapse_step(rows: list[dict], facet_mm: float) -> int | None:
     """The step of the first sub-step at which a pose's contact area falls below one
     contact facet's; None if none does."""
     for r in rows[1:]:
         areas = [_number(r, f"pose_{p}_contact_area_mm2") for p in _poses(rows)]
-        if any(a is not None and a < facet_area_mm2(size_mm) for a in areas):
+        if any(a is not None and a < facet_area_mm2(facet_mm) for a in areas):
             return int(r["step"])
     return None
 
 
-def steps_wanted(rows: list[dict], size_mm: float, finest: bool) -> int:
+def steps_wanted(rows: list[dict], facet_mm: float, finest: bool) -> int:
     """How far the run goes: FULL_STEPS on the coarser levels; on the finest, one whole
     dynamic step past the collapse (FINE_MIN_STEPS without one, or before it)."""
     if not finest:
         return FULL_STEPS
-    collapsed = collapse_step(rows, size_mm) if rows else None
+    collapsed = collapse_step(rows, facet_mm) if rows else None
     return FINE_MIN_STEPS if collapsed is None else max(FINE_MIN_STEPS, collapsed + 1)
 
 
@@ -111,10 +123,14 @@ def grow(name: str, size_mm: float, facets: int, out: pathlib.Path, comm: MPI.Co
     config = configured(name, size_mm, facets)
     finest = size_mm == min(h for h, _ in LEVELS)
     folder, record = out / config.name, RECORDS / config.name
+    facet = contact_facet_mm(config, comm)
+    if comm.rank == 0:
+        record.mkdir(parents=True, exist_ok=True)
+        (record / "mesh.json").write_text(json.dumps({"contact_facet_mm": facet}) + "\n")
     while True:
         done = max(_whole_steps(folder), default=0)
         rows = read_metrics(folder / "metrics.csv")
-        if done >= min(steps_wanted(rows, size_mm, finest), config.steps):
+        if done >= min(steps_wanted(rows, facet, finest), config.steps):
             return
         run(config, folder, resume=True, stop_after=done + 1, comm=comm)
         if comm.rank == 0:
@@ -130,6 +146,7 @@ def _whole_steps(folder: pathlib.Path) -> list[int]:
 def measure(record: pathlib.Path, size_mm: float) -> dict:
     """The numbers of one record (module docstring)."""
     rows = read_metrics(record / "metrics.csv")
+    facet = json.loads((record / "mesh.json").read_text())["contact_facet_mm"]
     last = max(_whole_steps(record))
     features = {}
     for plane in ("sagittal", "frontal"):
@@ -154,8 +171,9 @@ def measure(record: pathlib.Path, size_mm: float) -> dict:
         "record": record.name,
         "size_mm": size_mm,
         "steps": last,
-        "collapse_step": collapse_step(rows, size_mm),
-        "facet_area_mm2": facet_area_mm2(size_mm),
+        "contact_facet_mm": facet,
+        "collapse_step": collapse_step(rows, facet),
+        "facet_area_mm2": facet_area_mm2(facet),
         "smallest_contact_area_mm2": {p: extreme(f"pose_{p}_contact_area_mm2", min) for p in poses},
         "largest_peak_compression_MPa": {
             p: extreme(f"pose_{p}_peak_compression_MPa", max) for p in poses
@@ -172,9 +190,9 @@ def markdown(result: dict) -> str:
         "each articular profile at the run's last step, its height (um) and width at "
         "half height (mm).",
         "",
-        "| run | h (mm) | steps | collapse | smallest area / facet | feature | height (um) "
-        "| width (mm) | width / h | growth rate / step |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| run | h (mm) | contact facet (mm) | steps | collapse | smallest area / facet "
+        "| feature | height (um) | width (mm) | width / h | width / facet | growth rate / step |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for c in result["records"]:
         areas = [a for a in c["smallest_contact_area_mm2"].values() if a is not None]
@@ -184,10 +202,11 @@ def markdown(result: dict) -> str:
             if "error" in f:
                 continue
             lines.append(
-                f"| {c['record']} | {c['size_mm']:g} | {c['steps']} | "
-                f"{c['collapse_step'] or '-'} | {area} | {where} | {f['height_um']:.1f} | "
-                f"{f['width_mm']:.4f}{'' if f['bounded'] else ' (open)'} | "
-                f"{f['width_mm'] / c['size_mm']:.2f} | {rate:.4f} |"
+                f"| {c['record']} | {c['size_mm']:g} | {c['contact_facet_mm']:.4f} | "
+                f"{c['steps']} | {c['collapse_step'] or '-'} | {area} | {where} | "
+                f"{f['height_um']:.1f} | {f['width_mm']:.4f}{'' if f['bounded'] else ' (open)'} | "
+                f"{f['width_mm'] / c['size_mm']:.2f} | "
+                f"{f['width_mm'] / c['contact_facet_mm']:.2f} | {rate:.4f} |"
             )
     return "\n".join(lines) + "\n"
 

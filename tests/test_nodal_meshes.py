@@ -54,6 +54,7 @@ def test_the_table_gives_each_feature_its_width_in_cells():
         "record": "hinge-3d-share80-nodal-h0.125",
         "size_mm": 0.125,
         "steps": 10,
+        "contact_facet_mm": 0.05,
         "collapse_step": None,
         "facet_area_mm2": 0.01,
         "smallest_contact_area_mm2": {"45": 0.02, "90": None},
@@ -65,6 +66,6 @@ def test_the_table_gives_each_feature_its_width_in_cells():
         "largest_growth_rate_per_step": 0.0123,
     }
     text = markdown({"code": "c", "records": [record]})
-    row = "| hinge-3d-share80-nodal-h0.125 | 0.125 | 10 | - | 2.00 | distal_sagittal | 12.3 "
-    assert row + "| 0.2500 | 2.00 | 0.0123 |" in text
+    row = "| hinge-3d-share80-nodal-h0.125 | 0.125 | 0.0500 | 10 | - | 2.00 | distal_sagittal "
+    assert row + "| 12.3 | 0.2500 | 2.00 | 5.00 | 0.0123 |" in text
     assert "proximal_frontal" not in text

@@ -50,12 +50,11 @@ import shutil
 from mpi4py import MPI
 
 import models
-from models.parallel import StopRequested, listen_for_stop, stop_listening
 from runs import checkpoint
 from runs import config as run_config
 from runs.measures.outcomes import assess, outcome_numbers
 from runs.metrics import read_metrics, write_metrics
-from runs.simulate import STOP_EXIT, RunError, run
+from runs.simulate import RunError, run, stoppable
 
 RUNS = {
     2: [
@@ -562,14 +561,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    # A scheduler's stop (SIGTERM, as env/run passes it on) ends the run in progress
-    # at its next stop point, its last completed sub-step kept: the same command
-    # goes on from there (docs/cluster.md).
-    listen_for_stop()
-    try:
-        main()
-    except StopRequested as stop:
-        if MPI.COMM_WORLD.rank == 0:
-            print(f"[convergence] {stop}: the same command goes on from here", flush=True)
-        stop_listening()
-        raise SystemExit(STOP_EXIT[stop.signal])
+    stoppable(main, "convergence")

@@ -45,7 +45,7 @@ from runs.config import load, with_options  # noqa: E402
 from runs.measures.features import tallest_feature  # noqa: E402
 from runs.metrics import read_metrics, read_profile  # noqa: E402
 from runs.provenance import code_version  # noqa: E402
-from runs.simulate import run  # noqa: E402
+from runs.simulate import run, stoppable  # noqa: E402
 from runs.zones import rudiments_only, run_zones  # noqa: E402
 
 RUNS = ("hinge-3d-share80", "ball_and_socket-3d-share80")
@@ -143,11 +143,12 @@ def _whole_steps(folder: pathlib.Path) -> list[int]:
     return [int(p.stem.split("-")[1]) for p in (folder / "profiles").glob("step-????.csv")]
 
 
-def measure(record: pathlib.Path, size_mm: float) -> dict:
-    """The numbers of one record (module docstring)."""
-    rows = read_metrics(record / "metrics.csv")
+def measure(record: pathlib.Path, size_mm: float, step: int | None = None) -> dict:
+    """The numbers of one record (module docstring) up to `step` (its last whole step
+    by default): the features of that step's profiles, the extremes of the steps to it."""
+    last = step or max(_whole_steps(record))
+    rows = [r for r in read_metrics(record / "metrics.csv") if int(r["step"]) <= last]
     facet = json.loads((record / "mesh.json").read_text())["contact_facet_mm"]
-    last = max(_whole_steps(record))
     features = {}
     for plane in ("sagittal", "frontal"):
         for body, curve in read_profile(record, last, plane).items():
@@ -211,17 +212,93 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+# The panels of the plot: (title, y label, the value of a record's feature or record).
+PANELS = (
+    ("tallest feature: width at half height", "mm", lambda c, f: f["width_mm"]),
+    ("tallest feature: height", "um", lambda c, f: f["height_um"]),
+    ("smallest contact area of a pose", "mm^2", lambda c, f: _smallest_area(c)),
+    ("largest peak compression of a pose", "MPa", lambda c, f: _largest_peak(c)),
+    ("largest growth rate", "strain / step", lambda c, f: c["largest_growth_rate_per_step"]),
+)
+
+
+def _smallest_area(c: dict) -> float | None:
+    areas = [a for a in c["smallest_contact_area_mm2"].values() if a is not None]
+    return min(areas) if areas else None
+
+
+def _largest_peak(c: dict) -> float | None:
+    peaks = [a for a in c["largest_peak_compression_MPa"].values() if a is not None]
+    return max(peaks) if peaks else None
+
+
+def plot(path: pathlib.Path, result: dict) -> None:
+    """Each panel of PANELS against h, a line per run (and profile), each run's records
+    measured to the same step (result["common"]); h itself and the contact facet's
+    size on the width panel, one facet's area on the area panel: a numerical feature
+    follows them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
+    axes = axes.ravel()
+    axes[-1].set_axis_off()
+    for ax, (title, unit, value) in zip(axes, PANELS):
+        for name in RUNS:
+            records = sorted(
+                (c for c in result["common"] if c["record"].startswith(f"{name}-")),
+                key=lambda c: c["size_mm"],
+            )
+            # A feature's panel has a line per profile, the others one per run.
+            profiles = {w for c in records for w in c["tallest_feature"]}
+            for where in sorted(profiles) if title.startswith("tallest") else [None]:
+                points = []
+                for c in records:
+                    feature = c["tallest_feature"].get(where, {}) if where else {}
+                    v = None if "error" in feature else value(c, feature)
+                    if v is not None and (where is None or feature):
+                        points.append((c["size_mm"], v))
+                if points:
+                    label = f"{name.split('-')[0]} to step {records[0]['steps']}"
+                    label += f" {where}" if where else ""
+                    ax.plot(*zip(*points), "o-", label=label)
+        hs = sorted({c["size_mm"] for c in result["records"]})
+        if title.endswith("width at half height") and hs:
+            facets = {c["size_mm"]: c["contact_facet_mm"] for c in result["records"]}
+            ax.plot(hs, hs, "k--", lw=0.8, label="h")
+            ax.plot(hs, [facets[h] for h in hs], "k:", lw=0.8, label="contact facet")
+        if title.startswith("smallest contact area") and hs:
+            areas = {c["size_mm"]: c["facet_area_mm2"] for c in result["records"]}
+            ax.plot(hs, [areas[h] for h in hs], "k:", lw=0.8, label="one contact facet")
+        ax.set(xscale="log", xlabel="h (mm)", ylabel=unit, title=title)
+        ax.set_xticks(hs, [f"{h:g}" for h in hs])
+        ax.minorticks_off()
+        ax.title.set_fontsize(9)
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def report(results: pathlib.Path) -> None:
-    """The table of every record there is, to nodal-meshes.{json,md}."""
-    records = []
+    """The table and plot of every record there is, to nodal-meshes.{json,md,png}."""
+    records, common = [], []
     for name in RUNS:
-        for size_mm, _ in LEVELS:
-            record = RECORDS / f"{name}-nodal-h{size_mm:g}"
-            if _whole_steps(record):
-                records.append(measure(record, size_mm))
-    result = {"code": code_version(), "records": records}
+        found = [
+            (RECORDS / f"{name}-nodal-h{size_mm:g}", size_mm)
+            for size_mm, _ in LEVELS
+            if _whole_steps(RECORDS / f"{name}-nodal-h{size_mm:g}")
+        ]
+        records += [measure(record, size_mm) for record, size_mm in found]
+        # The meshes compared at the same time: the last step all of them have.
+        step = min((max(_whole_steps(record)) for record, _ in found), default=None)
+        common += [measure(record, size_mm, step) for record, size_mm in found]
+    result = {"code": code_version(), "records": records, "common": common}
     (results / "nodal-meshes.json").write_text(json.dumps(result, indent=1) + "\n")
     (results / "nodal-meshes.md").write_text(markdown(result))
+    plot(results / "nodal-meshes.png", result)
     print(markdown(result), flush=True)
 
 
@@ -246,4 +323,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    stoppable(main, "nodal_meshes")

@@ -38,6 +38,7 @@ def meshes(summary: pathlib.Path, results: pathlib.Path = RESULTS) -> str:
         "| Gmsh + distribution |",
         "| --- | --- | --- | --- |",
     ]
+
     def n(key):
         return f"{int(r[key]):,}".replace(",", " ")
 
@@ -57,8 +58,9 @@ def simulations(results: pathlib.Path = RESULTS) -> str:
     """One row per whole-run benchmark: the total and its split."""
     lines = [
         "| run | ranks | mesh | sub-steps | steps | total | contact solves | "
-        "growth (solve, warp, realign) | remesh | output | one pose's contact solve | code |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "growth (solve, warp, realign) | remesh | output | one pose's contact solve | "
+        "floor (total in floors) | code |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for path in sorted(results.glob("simulation-*.json")):
         r = json.loads(path.read_text())
@@ -68,6 +70,9 @@ def simulations(results: pathlib.Path = RESULTS) -> str:
         steps_run = r.get("steps_run", r["per_step"][-1]["step"] if r["per_step"] else 0)
         per_pose = r.get("contact_s_per_pose")
         per_pose = "-" if per_pose is None else f"{per_pose:.2f} s"
+        # The yardstick of the day's machine speed (benchmarks/simulation.py); older files lack it.
+        floor = r.get("floor")
+        floor = "-" if not floor else f"{floor['floor_s']:.2f} s ({r['in_floors']['total']:.0f})"
         mesh = re.search(r"size_mm=([0-9.e-]+)", r.get("mesh", ""))
         facets = re.search(r"contact_facets=(\d+)", r.get("mesh", ""))
         mesh = f"{mesh[1]} mm" + (f", {facets[1]} facets" if facets else "") if mesh else "-"
@@ -86,7 +91,7 @@ def simulations(results: pathlib.Path = RESULTS) -> str:
             f"| {r['config']} | {r['ranks']} | {mesh} | {stepping} "
             f"| {steps_run} of {r['steps']} | {r['total_s']:.1f} s | {part('contact_s')} "
             f"| {part('growth_s')} | {part('remesh_s')} | {part('output_s')} "
-            f"| {per_pose} | {r.get('code', 'not recorded')} |"
+            f"| {per_pose} | {floor} | {r.get('code', 'not recorded')} |"
         )
     text = "\n".join(lines) + "\n"
     (results / "simulations.md").write_text(text)

@@ -35,6 +35,7 @@ import sys
 import time
 import traceback
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from mpi4py import MPI
@@ -502,6 +503,21 @@ def _kept(out: pathlib.Path, argv: list[str], ranks: int) -> str:
 
 # The exit code of a run stopped as asked, as a shell reports a process the signal ended.
 STOP_EXIT = {"SIGTERM": 128 + 15, "SIGINT": 128 + 2}
+
+
+def stoppable(main: Callable[[], object], name: str) -> None:
+    """Call a study's `main` so that a scheduler's stop (SIGTERM, as env/run passes it
+    on) ends the run in progress at its next stop point, its last completed sub-step
+    kept, and the process exits as the signal's: the same command goes on from there
+    (docs/cluster.md)."""
+    listen_for_stop()
+    try:
+        main()
+    except StopRequested as stop:
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"[{name}] {stop}: the same command goes on from here", flush=True)
+        stop_listening()
+        raise SystemExit(STOP_EXIT[stop.signal])
 
 
 def main(argv: list[str] | None = None) -> int:

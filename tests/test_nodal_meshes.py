@@ -7,10 +7,13 @@ import pytest
 from benchmarks.nodal_meshes import (
     FINE_MIN_STEPS,
     FULL_STEPS,
+    RECORDS,
     collapse_step,
     configured,
     facet_area_mm2,
     markdown,
+    measure,
+    plot,
     steps_wanted,
 )
 
@@ -69,3 +72,21 @@ def test_the_table_gives_each_feature_its_width_in_cells():
     row = "| hinge-3d-share80-nodal-h0.125 | 0.125 | 0.0500 | 10 | - | 2.00 | distal_sagittal "
     assert row + "| 12.3 | 0.2500 | 2.00 | 5.00 | 0.0123 |" in text
     assert "proximal_frontal" not in text
+
+
+def test_a_record_measured_to_an_earlier_step_sees_only_the_steps_to_it(tmp_path):
+    # The coarse hinge's record (10 steps) collapses in step 3: measured to step 2, as
+    # it is beside a mesh whose run has gone no further, its contact never fell below
+    # one facet's area and its profiles are step 2's.
+    record = RECORDS / "hinge-3d-share80-nodal-h0.125"
+    whole, early = measure(record, 0.125), measure(record, 0.125, step=2)
+    assert (whole["steps"], whole["collapse_step"]) == (10, 3)
+    assert (early["steps"], early["collapse_step"]) == (2, None)
+    # Steps 1-2 are static: the dynamic poses have no area yet.
+    early_areas = [a for a in early["smallest_contact_area_mm2"].values() if a is not None]
+    assert len(early_areas) == 1 and early_areas[0] >= early["facet_area_mm2"]
+    assert min(whole["smallest_contact_area_mm2"].values()) < whole["facet_area_mm2"]
+    assert early["tallest_feature"] != whole["tallest_feature"]
+    path = tmp_path / "nodal.png"
+    plot(path, {"records": [whole], "common": [early]})
+    assert path.stat().st_size > 0

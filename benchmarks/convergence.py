@@ -45,15 +45,15 @@ import dataclasses
 import json
 import math
 import pathlib
-import shutil
 
 from mpi4py import MPI
 
 import models
 from runs import checkpoint
 from runs import config as run_config
+from runs.batch import keep_record, read_record
 from runs.measures.outcomes import assess, outcome_numbers
-from runs.metrics import read_metrics, write_metrics
+from runs.metrics import read_metrics
 from runs.simulate import RunError, run, stoppable
 
 RUNS = {
@@ -180,8 +180,7 @@ def run_case(
         last = config.steps if steps is None else min(steps, config.steps)
         record = None if records is None else records / case.name / f"{name}.csv"
         state = checkpoint.read_state(folder / "state.json")
-        # Read on one rank: rank 0 rewrites a record while the others may be reading it.
-        kept = comm.bcast(read_metrics(record) if record is not None and comm.rank == 0 else [])
+        kept = read_record(record, comm)
         if state is not None and state["completed_steps"] >= last:
             # Finished: read, not resumed, so that a study made before a change of
             # the shipped defaults (which its config.toml records) can be reported.
@@ -200,13 +199,8 @@ def run_case(
                 if comm.rank == 0:
                     print(f"[convergence] {case.name} {name}: stopped: {error}", flush=True)
                 continue
-        if record is not None and comm.rank == 0 and len(found) > len(kept):
-            record.parent.mkdir(parents=True, exist_ok=True)
-            write_metrics(record, list(found[0]), found)
-            # What made the numbers, since the shipped defaults and the code may change.
-            for made, kept_as in (("config.toml", ".toml"), ("versions.json", ".versions.json")):
-                if (folder / made).is_file():
-                    shutil.copyfile(folder / made, record.with_suffix(kept_as))
+        if record is not None and len(found) > len(kept):
+            keep_record(record, folder, found, comm)
         rows[name] = through(found, last)
         # From the run's own record, so that a resumed study reports what the steps took.
         seconds[name] = sum(float(r["wall_s"]) for r in rows[name][1:])
@@ -518,9 +512,7 @@ def main(argv=None) -> None:
             # A job of some cases only still writes the tables of the whole study as
             # far as it has finished: the other cases are read back, never run, so
             # that the last job to end leaves the tables complete.
-            read_only = args.report_only or (
-                args.cases is not None and case.name not in args.cases
-            )
+            read_only = args.report_only or (args.cases is not None and case.name not in args.cases)
             done[case.name] = run_case(
                 case, args.dim, args.out, comm, args.runs, args.steps, records, read_only
             )

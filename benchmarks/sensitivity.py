@@ -9,14 +9,18 @@ option, into OUT/<analysis>/<value>/<run>/, resuming; a finished run is read
 back. From each value's runs it takes the shape numbers of
 runs/measures/outcomes.py (every midline depth's change from biological-only
 growth at the same value, and the hinge's posterior/anterior growth ratio less
-1) and the paper's verdicts, and judges the analysis's statement. The table goes to
-benchmarks/results/sensitivity-2d.md and .json, and each analysis's alone
-to sensitivity-2d-<name>.md. With --only, the other analyses of the table stay
-as the results file had them (where the sweep file still defines them the same
-way), so that running one analysis does not drop the others from the table;
-each section names the commits its runs were made on (their versions.json),
-so that one carried on from before shows its age. --report-only writes the
-tables again from the results file, running nothing.
+1) and the paper's verdicts, and judges the analysis's statement. The file's
+`results` names its tables (default "sensitivity-2d"): benchmarks/results/
+<results>.md and .json, and each analysis's alone in <results>-<name>.md. The
+runs of an analysis are all 2D or all 3D. Each finished run's record
+(runs/batch.py) is kept in benchmarks/results/<results>-runs/<analysis>/
+<value>/<run>.csv, and read back from there where OUT has lost the run: a
+study of 3D runs, longer than a session, goes on run by run. With --only, the
+other analyses of the table stay as the results file had them (where the sweep
+file still defines them the same way), so that running one analysis does not
+drop the others from the table; each section names the commits its runs were
+made on (their versions.json), so that one carried on from before shows its age.
+--report-only writes the tables again from the results file, running nothing.
 """
 
 from __future__ import annotations
@@ -37,6 +41,23 @@ TOLERANCE = {"um": 0.5, "1": 0.005}
 JUDGES = ("similar", "fades")
 
 
+DEFAULT_RESULTS = "sensitivity-2d"
+
+
+def results_name(path: pathlib.Path) -> str:
+    """The name of a sweep file's tables (its `results`, DEFAULT_RESULTS without)."""
+    with open(path, "rb") as f:
+        name = tomllib.load(f).get("results", DEFAULT_RESULTS)
+    if not isinstance(name, str) or not name or "/" in name:
+        raise run_config.ConfigError(f"{path}: results = {name!r}: allowed a file name")
+    return name
+
+
+def dim_of(analysis: dict) -> int:
+    """The dimension of an analysis's runs (load_analyses checks they share one)."""
+    return run_config.load(analysis["runs"][0]).joint.dim
+
+
 def load_analyses(path: pathlib.Path) -> list[dict]:
     """The analyses of a sweep file, each checked; a bad one is named."""
     with open(path, "rb") as f:
@@ -55,9 +76,16 @@ def load_analyses(path: pathlib.Path) -> list[dict]:
             raise run_config.ConfigError(
                 f"{where}.judge = {a['judge']!r} is out of range: allowed {JUDGES}"
             )
+        dims = set()
         for name in [*a["runs"], a["reference"]]:
+            dims.add(run_config.load(name).joint.dim)
             for value in a["values"]:
                 run_config.with_options(run_config.load(name), {a["option"]: value})
+        if len(dims) > 1:
+            raise run_config.ConfigError(
+                f"{where}.runs = {[*a['runs'], a['reference']]!r}: allowed runs of one "
+                f"dimension, 2 or 3 (these are of {sorted(dims)})"
+            )
     return analyses
 
 
@@ -76,10 +104,14 @@ def effects(numbers: dict[str, float]) -> dict[str, tuple[float, str]]:
     return out
 
 
-def run_code(folder: pathlib.Path) -> str:
+def run_code(folder: pathlib.Path, record: pathlib.Path | None = None) -> str:
     """The commit a run's code was (its versions.json, written when the run started:
-    a run read back, or resumed, may be older than the code reading it)."""
-    return json.loads((folder / "versions.json").read_text())["code"]
+    a run read back, or resumed, may be older than the code reading it); from its
+    record where its folder has gone."""
+    versions = folder / "versions.json"
+    if not versions.is_file() and record is not None:
+        versions = record.with_suffix(".versions.json")
+    return json.loads(versions.read_text())["code"]
 
 
 def codes(result: dict) -> str:
@@ -88,30 +120,37 @@ def codes(result: dict) -> str:
     return ", ".join(found) if found else "not recorded (made before the results named it)"
 
 
-def sweep(analysis: dict, out: pathlib.Path, comm: MPI.Comm) -> dict:
-    """Run one analysis; its numbers, verdicts and judgement."""
+def sweep(
+    analysis: dict, out: pathlib.Path, comm: MPI.Comm, records: pathlib.Path | None = None
+) -> dict:
+    """Run one analysis, value by value and run by run, each finished run's record kept
+    in `records` (None: none); its numbers, verdicts and judgement."""
+    dim = dim_of(analysis)
     per_value = []
     for value in analysis["values"]:
         folder = out / analysis["name"] / value_name(value)
+        kept = None if records is None else records / analysis["name"] / value_name(value)
         rows, substeps, code = {}, {}, {}
         for name in [analysis["reference"], *analysis["runs"]]:
             config = run_config.with_options(run_config.load(name), {analysis["option"]: value})
-            rows[name], substeps[name] = run_or_read(config, folder / name, comm)
-            code[name] = run_code(folder / name)
+            record = None if kept is None else kept / f"{name}.csv"
+            rows[name], substeps[name] = run_or_read(config, folder / name, comm, record)
+            code[name] = run_code(folder / name, record)
+        numbers = outcome_numbers(rows, dim)
         per_value.append(
             {
                 "value": value,
                 "substeps": substeps,
                 "code": code,
-                "effects": effects(outcome_numbers(rows, 2)),
-                "numbers": outcome_numbers(rows, 2),
+                "effects": effects(numbers),
+                "numbers": numbers,
                 "verdicts": {
-                    f"{o.run}: {o.statement}": o.holds for o in assess(rows, 2, suffix="-share80")
+                    f"{o.run}: {o.statement}": o.holds for o in assess(rows, dim, suffix="-share80")
                 },
             }
         )
     holds, why = judge(analysis, per_value)
-    return {**analysis, "per_value": per_value, "holds": holds, "why": why}
+    return {**analysis, "dim": dim, "per_value": per_value, "holds": holds, "why": why}
 
 
 def judge(analysis: dict, per_value: list[dict]) -> tuple[bool, str]:
@@ -155,6 +194,7 @@ def judge(analysis: dict, per_value: list[dict]) -> tuple[bool, str]:
 # What defines an analysis's result: a carried one must match the sweep file in each.
 DEFINITION = (
     "statement",
+    "asked_by",
     "runs",
     "reference",
     "option",
@@ -193,9 +233,10 @@ def markdown(results: list[dict]) -> str:
     lines = []
     for r in results:
         lines += [
-            f"## {r['name']}: `{r['option']}` (2D)",
+            f"## {r['name']}: `{r['option']}` ({r.get('dim', 2)}D)",
             "",
-            f'The paper: "{r["statement"]}". **{"Holds" if r["holds"] else "Does not hold"}**: '
+            f'{r.get("asked_by", "The paper")}: "{r["statement"]}". '
+            f'**{"Holds" if r["holds"] else "Does not hold"}**: '
             f"{r['why']}.",
             "",
             f"Its runs' code: {codes(r)}.",
@@ -259,14 +300,14 @@ def main(argv=None) -> None:
     )
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
-    analyses = load_analyses(args.file)
+    analyses, name = load_analyses(args.file), results_name(args.file)
     chosen = (
         [] if args.report_only else [a for a in analyses if not args.only or a["name"] in args.only]
     )
-    fresh = [sweep(a, args.out, comm) for a in chosen]
+    fresh = [sweep(a, args.out, comm, args.results / f"{name}-runs") for a in chosen]
     if comm.rank == 0:
         args.results.mkdir(parents=True, exist_ok=True)
-        stem = args.results / "sensitivity-2d"
+        stem = args.results / name
         previous = stem.with_suffix(".json")
         results = merged(
             analyses, fresh, json.loads(previous.read_text()) if previous.exists() else []
@@ -274,7 +315,7 @@ def main(argv=None) -> None:
         stem.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
         stem.with_suffix(".md").write_text(markdown(results))
         for r in results:  # one page's worth each, for the docs that discuss one analysis
-            (args.results / f"sensitivity-2d-{r['name']}.md").write_text(markdown([r]))
+            (args.results / f"{name}-{r['name']}.md").write_text(markdown([r]))
         print(markdown(results), flush=True)
 
 

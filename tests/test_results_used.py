@@ -38,6 +38,11 @@ READ_BACKS = [
         "each run's record, kept as its steps finish and read back for the table",
     ),
     (
+        "sensitivity-*-runs/**",
+        "benchmarks/sensitivity.py",
+        "each finished run's record, read back by a sweep whose `out` is gone",
+    ),
+    (
         "sensitivity-2d.json",
         "Makefile, runs/report, benchmarks/sensitivity.py, tests/test_sensitivity.py",
         "the report's table of the sensitivity analyses (make report --sensitivity); "
@@ -81,6 +86,7 @@ RECORDS = [
     ),
     ("interpretations-*.md", ["{stem}-runs/**", "{stem}.json"], "benchmarks/interpretations.py"),
     ("sensitivity-2d*.md", ["sensitivity-2d.json"], "benchmarks/sensitivity.py"),
+    ("sensitivity-*.md", ["{stem}-runs/**"], "benchmarks/sensitivity.py"),
     ("simulations.md", ["simulation-*.json"], "benchmarks/tables.py"),
     ("meshes.md", ["meshes.csv"], "benchmarks/tables.py"),
     ("summary.md", ["contact_*d_np*.json"], "benchmarks/contact.py"),

@@ -6,7 +6,10 @@ changed what they are."""
 import json
 import pathlib
 
+import pytest
+
 from benchmarks import sensitivity
+from runs.config import ConfigError
 
 RESULTS = pathlib.Path(sensitivity.__file__).parent / "results" / "sensitivity-2d.json"
 SWEEPS = pathlib.Path(sensitivity.__file__).parents[1] / "runs" / "sensitivity" / "paper.toml"
@@ -64,3 +67,25 @@ def test_each_section_names_the_code_its_runs_were_made_on(tmp_path):
     assert "Its runs' code: abc123, def456." in sensitivity.markdown([fresh])
     old = {**fresh, "per_value": [{k: v for k, v in p.items() if k != "code"} for p in per_value]}
     assert "Its runs' code: not recorded" in sensitivity.markdown([old])
+
+
+def test_a_sweep_file_names_its_tables_and_keeps_each_analysis_to_one_dimension(tmp_path):
+    """runs/sensitivity/stimulus-length-3d.toml is of 3D runs and names its own tables;
+    an analysis that mixes 2D and 3D runs, or a results name that is a path, is
+    refused naming the key."""
+    three = SWEEPS.parent / "stimulus-length-3d.toml"
+    assert sensitivity.results_name(three) == "sensitivity-3d-length"
+    assert sensitivity.results_name(SWEEPS) == sensitivity.DEFAULT_RESULTS
+    assert [sensitivity.dim_of(a) for a in sensitivity.load_analyses(three)] == [3]
+    mixed = tmp_path / "mixed.toml"
+    mixed.write_text(
+        '[[analysis]]\nname = "m"\nstatement = "s"\nruns = ["hinge-3d-share80"]\n'
+        'reference = "biological-2d"\noption = "growth.density"\nvalues = ["cubic"]\n'
+        'judge = "similar"\n'
+    )
+    with pytest.raises(ConfigError, match=r"analysis\[0\]\.runs.*one dimension"):
+        sensitivity.load_analyses(mixed)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('results = "../elsewhere"\n' + mixed.read_text())
+    with pytest.raises(ConfigError, match="results"):
+        sensitivity.results_name(bad)

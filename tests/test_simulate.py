@@ -202,9 +202,7 @@ def test_biological_share_sets_the_weight(comm, shared_tmp_path):
         assert float(rows[2][f"pose_{pose}_force_mN"]) > 0
 
 
-def test_inhibition_that_stops_keeps_the_weight_and_never_shrinks_a_rudiment(
-    comm, shared_tmp_path
-):
+def test_inhibition_that_stops_keeps_the_weight_and_never_shrinks_a_rudiment(comm, shared_tmp_path):
     """growth.inhibition = "stops" in the hinge's static step at share 0.8: the weight
     is the one calibrated without the floor, and no node's growth strain is negative.
     A free body's stresses integrate to zero, so its volume grows by the integral of
@@ -501,9 +499,7 @@ def test_a_too_large_growth_increment_shortens_the_substep(comm, shared_tmp_path
     lengths add up to the step, and a sweep reads the finished run back with the most
     sub-steps a step took."""
     config = _one_static_step("bounded")
-    config = dataclasses.replace(
-        config, growth=config.growth.replace(max_strain_increment=0.004)
-    )
+    config = dataclasses.replace(config, growth=config.growth.replace(max_strain_increment=0.004))
     folder = shared_tmp_path / "bounded"
     rows, substeps = batch.run_or_read(config, folder, comm)
     steps = rows[1:]
@@ -517,6 +513,22 @@ def test_a_too_large_growth_increment_shortens_the_substep(comm, shared_tmp_path
     assert float(steps[-1]["time_steps"]) == 1.0 and int(steps[-1]["step"]) == 1
     again, same = batch.run_or_read(config, folder, comm)
     assert same == substeps and again == rows
+
+
+def test_a_finished_run_is_kept_and_read_back_from_its_record(comm, shared_tmp_path):
+    """A sweep of many sessions: the run's record (metrics, config, versions) is kept
+    once it finishes, and a sweep whose folder is gone reads it back from there,
+    running nothing."""
+    config = _one_static_step("recorded")
+    record = shared_tmp_path / "records" / "recorded.csv"
+    rows, substeps = batch.run_or_read(config, shared_tmp_path / "first", comm, record)
+    assert record.is_file()
+    assert record.with_suffix(".toml").is_file() and record.with_suffix(".versions.json").is_file()
+    gone = shared_tmp_path / "gone"
+    again, same = batch.run_or_read(config, gone, comm, record)
+    assert not (gone / "state.json").exists()
+    assert same == substeps
+    assert [r["distal_depth_um"] for r in again] == [r["distal_depth_um"] for r in rows]
 
 
 def test_support_band_leaves_out_the_nodes_near_the_ends(comm):

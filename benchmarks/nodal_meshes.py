@@ -16,7 +16,9 @@ never collapses.
 Each run is resumed where it stopped (`--out`, default out/nodal-meshes), and
 its record is kept as it finishes a step: benchmarks/results/nodal-meshes-runs/
 <run>-nodal-h<h>/ holds its metrics.csv, config.toml and the profiles of its
-whole steps (profiles/step-NNNN.csv). From the records, per run and mesh:
+whole steps (profiles/step-NNNN.csv), and those profiles measured again from
+each step's checkpoint at PROFILE_SAMPLES points (fine/profiles/; --profiles-only
+makes them for the runs in --out). From the records, per run and mesh:
 the smallest contact area of each pose, the largest peak compression of each
 pose, the tallest feature of each articular profile at the last step
 (runs/measures/features.py) and the largest growth rate (strain increment per
@@ -41,9 +43,11 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 import models  # noqa: E402
+from runs import checkpoint  # noqa: E402
 from runs.config import load, with_options  # noqa: E402
 from runs.measures.features import tallest_feature  # noqa: E402
-from runs.metrics import read_metrics, read_profile  # noqa: E402
+from runs.measures.profiles import ProfileParameters  # noqa: E402
+from runs.metrics import read_metrics, read_profile, shape_columns, write_profiles  # noqa: E402
 from runs.provenance import code_version  # noqa: E402
 from runs.simulate import run, stoppable  # noqa: E402
 from runs.zones import rudiments_only, run_zones  # noqa: E402
@@ -55,6 +59,12 @@ NODAL = {"growth.stimulus_length_mm": 0.0}
 FULL_STEPS = 10  # on the two coarser levels
 FINE_MIN_STEPS = 4
 RECORDS = HERE / "results" / "nodal-meshes-runs"
+# The runs write their profiles at 81 points of the arc, 16 um apart: a peg of the
+# finest mesh's contact facet (8.5 um) would fall between them. Each whole step is
+# measured again from its checkpoint at this many, 1.6-2 um apart, into FINE/profiles/.
+PROFILE_SAMPLES = 801
+FINE = "fine"
+FINE_COLUMNS = ("body", "plane", "arc_mm", "t_mm", "h_mm")
 
 
 def configured(name: str, size_mm: float, facets: int):
@@ -117,6 +127,27 @@ def keep_record(out: pathlib.Path, record: pathlib.Path) -> None:
         shutil.copy2(profile, record / "profiles" / profile.name)
 
 
+def fine_profiles(config, folder: pathlib.Path, record: pathlib.Path, comm: MPI.Comm) -> None:
+    """Measure each whole step of the run in `folder` again from its checkpoint, its
+    profiles at PROFILE_SAMPLES points, into record/FINE/profiles/ (the steps there
+    already are skipped)."""
+    frames0 = models.layout(config.joint)
+    params = ProfileParameters(samples=PROFILE_SAMPLES)
+    target = record / FINE / "profiles"
+    for step in sorted(_whole_steps(folder)):
+        path = target / f"step-{step:04d}.csv"
+        if comm.bcast(path.is_file() if comm.rank == 0 else None):
+            continue
+        mesh = folder / "checkpoint" / f"step-{step:04d}.msh"
+        jm = checkpoint.load(rudiments_only(config.joint), mesh, comm)
+        _, rows = shape_columns(jm, frames0, config.joint.rudiment.radius_mm, params)
+        if comm.rank == 0:
+            target.mkdir(parents=True, exist_ok=True)
+            # The curve alone, which the features are measured on: a fifth of the size.
+            write_profiles(path, [{k: r[k] for k in FINE_COLUMNS} for r in rows])
+        comm.Barrier()
+
+
 def grow(name: str, size_mm: float, facets: int, out: pathlib.Path, comm: MPI.Comm) -> None:
     """Run (or resume) one run at one level a whole step at a time, its record kept
     after each, until it has gone as far as steps_wanted says."""
@@ -131,11 +162,13 @@ def grow(name: str, size_mm: float, facets: int, out: pathlib.Path, comm: MPI.Co
         done = max(_whole_steps(folder), default=0)
         rows = read_metrics(folder / "metrics.csv")
         if done >= min(steps_wanted(rows, facet, finest), config.steps):
+            fine_profiles(config, folder, record, comm)
             return
         run(config, folder, resume=True, stop_after=done + 1, comm=comm)
         if comm.rank == 0:
             keep_record(folder, record)
         comm.Barrier()
+        fine_profiles(config, folder, record, comm)
 
 
 def _whole_steps(folder: pathlib.Path) -> list[int]:
@@ -149,9 +182,11 @@ def measure(record: pathlib.Path, size_mm: float, step: int | None = None) -> di
     last = step or max(_whole_steps(record))
     rows = [r for r in read_metrics(record / "metrics.csv") if int(r["step"]) <= last]
     facet = json.loads((record / "mesh.json").read_text())["contact_facet_mm"]
+    # The profiles measured again at PROFILE_SAMPLES where they are (fine_profiles).
+    fine = (record / FINE / "profiles" / f"step-{last:04d}.csv").is_file()
     features = {}
     for plane in ("sagittal", "frontal"):
-        for body, curve in read_profile(record, last, plane).items():
+        for body, curve in read_profile(record / FINE if fine else record, last, plane).items():
             try:
                 feature = dataclasses.asdict(tallest_feature(curve["t_mm"], curve["h_mm"]))
             except ValueError as error:
@@ -172,6 +207,7 @@ def measure(record: pathlib.Path, size_mm: float, step: int | None = None) -> di
         "record": record.name,
         "size_mm": size_mm,
         "steps": last,
+        "profile_samples": PROFILE_SAMPLES if fine else ProfileParameters().samples,
         "contact_facet_mm": facet,
         "collapse_step": collapse_step(rows, facet),
         "facet_area_mm2": facet_area_mm2(facet),
@@ -192,8 +228,9 @@ def markdown(result: dict) -> str:
         "half height (mm).",
         "",
         "| run | h (mm) | contact facet (mm) | steps | collapse | smallest area / facet "
-        "| feature | height (um) | width (mm) | width / h | width / facet | growth rate / step |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| feature | height (um) | width (mm) | width / h | width / facet | growth rate / step "
+        "| profile samples |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for c in result["records"]:
         areas = [a for a in c["smallest_contact_area_mm2"].values() if a is not None]
@@ -207,7 +244,8 @@ def markdown(result: dict) -> str:
                 f"{c['steps']} | {c['collapse_step'] or '-'} | {area} | {where} | "
                 f"{f['height_um']:.1f} | {f['width_mm']:.4f}{'' if f['bounded'] else ' (open)'} | "
                 f"{f['width_mm'] / c['size_mm']:.2f} | "
-                f"{f['width_mm'] / c['contact_facet_mm']:.2f} | {rate:.4f} |"
+                f"{f['width_mm'] / c['contact_facet_mm']:.2f} | {rate:.4f} | "
+                f"{c.get('profile_samples', ProfileParameters().samples)} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -311,12 +349,23 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--levels", nargs="+", type=float, choices=sizes, default=sizes)
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/nodal-meshes"))
     parser.add_argument("--report-only", action="store_true", help="run nothing: the table")
+    parser.add_argument(
+        "--profiles-only",
+        action="store_true",
+        help="run nothing: measure the whole steps in --out again at PROFILE_SAMPLES",
+    )
     args = parser.parse_args(argv)
     comm = MPI.COMM_WORLD
     if not args.report_only:
         for name in args.runs:
             for size_mm, facets in LEVELS:
-                if size_mm in args.levels:
+                if size_mm not in args.levels:
+                    continue
+                if args.profiles_only:
+                    config = configured(name, size_mm, facets)
+                    folder, record = args.out / config.name, RECORDS / config.name
+                    fine_profiles(config, folder, record, comm)
+                else:
                     grow(name, size_mm, facets, args.out, comm)
     if comm.rank == 0:
         report(HERE / "results")

@@ -18,6 +18,7 @@ from models.tags import RUDIMENTS
 from runs.atomic import write_text_atomically
 from runs.config import RunConfig
 from runs.measures.morphometrics import rudiment_shape
+from runs.measures.profiles import ProfileParameters
 
 TIMING = ("contact_s", "growth_s", "remesh_s", "output_s", "wall_s")
 
@@ -64,8 +65,14 @@ def columns(config: RunConfig) -> list[str]:
                 f"{prefix}_fit_width_mm",
             ]
     stepping = ["dt_steps", "error_estimate", "rejected_substeps"]
-    return cols + ["weight_per_MPa", "max_strain_increment", *stepping, "min_quality", "remeshed",
-                   *TIMING]
+    return cols + [
+        "weight_per_MPa",
+        "max_strain_increment",
+        *stepping,
+        "min_quality",
+        "remeshed",
+        *TIMING,
+    ]
 
 
 def _csv(fieldnames: list[str], rows: list[dict]) -> str:
@@ -133,13 +140,18 @@ def pose_columns(poses: dict, capsule: bool) -> dict:
     return row
 
 
-def shape_columns(jm: models.JointMesh, frames0: dict, radius0: float) -> tuple[dict, list[dict]]:
+def shape_columns(
+    jm: models.JointMesh,
+    frames0: dict,
+    radius0: float,
+    params: ProfileParameters = ProfileParameters(),
+) -> tuple[dict, list[dict]]:
     """The metrics of the joint's shape, and its articular profiles as CSV rows
-    (collective)."""
+    (collective); `params` the profiles' widths and samples."""
     row, profile_rows = {}, []
     for body in RUDIMENTS:
         frame = grown_frame(jm.mesh, jm.cell_tags, jm.facet_tags, body, frames0[body])
-        shape = rudiment_shape(jm.mesh, jm.cell_tags, jm.facet_tags, body, frame, radius0)
+        shape = rudiment_shape(jm.mesh, jm.cell_tags, jm.facet_tags, body, frame, radius0, params)
         name = body.name.lower()
         row.update(
             {

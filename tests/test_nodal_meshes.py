@@ -2,20 +2,27 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from benchmarks.nodal_meshes import (
+    FINE,
     FINE_MIN_STEPS,
     FULL_STEPS,
+    PROFILE_SAMPLES,
     RECORDS,
     collapse_step,
     configured,
     facet_area_mm2,
+    fine_profiles,
     markdown,
     measure,
     plot,
     steps_wanted,
 )
+from runs.metrics import read_profile
+from runs.simulate import run
+from tests.test_capsule import configuration
 
 
 def rows(areas_by_step):
@@ -90,3 +97,23 @@ def test_a_record_measured_to_an_earlier_step_sees_only_the_steps_to_it(tmp_path
     path = tmp_path / "nodal.png"
     plot(path, {"records": [whole], "common": [early]})
     assert path.stat().st_size > 0
+
+
+def test_the_fine_profiles_hold_the_runs_own_at_every_tenth_point(comm, shared_tmp_path):
+    """Each whole step measured again from its checkpoint at PROFILE_SAMPLES points:
+    the same arc sampled ten times as densely, so every tenth point is one of the
+    run's own 81 (the checkpoint is the mesh the run measured)."""
+    assert (PROFILE_SAMPLES - 1) % 80 == 0
+    config = configuration(capsule=False)
+    folder, record = shared_tmp_path / "run", shared_tmp_path / "record"
+    run(config, folder, comm=comm)
+    fine_profiles(config, folder, record, comm)
+    every = (PROFILE_SAMPLES - 1) // 80
+    for step in (1, 2):
+        own = read_profile(folder, step)
+        fine = read_profile(record / FINE, step)
+        assert set(fine) == set(own) == {"proximal", "distal"}
+        for body, curve in own.items():
+            assert len(fine[body]["h_mm"]) == PROFILE_SAMPLES
+            for column in ("t_mm", "h_mm"):
+                assert np.allclose(fine[body][column][::every], curve[column], rtol=0, atol=1e-9)

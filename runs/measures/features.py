@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runs.measures.profiles import MIN_FIT_POINTS, circle_fit
+from runs.measures.profiles import MIN_FIT_POINTS, circle_distance, circle_fit
 
 MAX_REFITS = 10  # the excluded points settle in 2-3 refits on a clean feature
 
@@ -61,9 +61,8 @@ def _heights(p: np.ndarray, fitted: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     scale = float(np.max(np.linalg.norm(p[fitted] - centre, axis=1)))
     q = (p - centre) / scale
     a, _ = circle_fit(*q[fitted].T)
-    A, B, C, D = a
-    F = A * (q[:, 0] ** 2 + q[:, 1] ** 2) + B * q[:, 0] + C * q[:, 1] + D
-    distance = 2 * F / (1 + np.sqrt(np.maximum(1 + 4 * A * F, 0.0)))
+    A, B, C, _ = a
+    distance = circle_distance(a, *q.T)
     gradient = np.column_stack([2 * A * q[:, 0] + B, 2 * A * q[:, 1] + C])
     normal = gradient / np.linalg.norm(gradient, axis=1)[:, None]
     feet = q - distance[:, None] * normal

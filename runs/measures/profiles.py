@@ -277,11 +277,16 @@ def circle_fit(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     cost = np.einsum("ij,ik,kj->j", vectors, M, vectors) / np.where(norm > 0, norm, np.nan)
     best = np.nanargmin(np.where(norm > 0, cost, np.nan))
     a = vectors[:, best] / math.sqrt(norm[best])
+    return a, circle_distance(a, u, v)
+
+
+def circle_distance(a: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Signed distances of the points (u, v) from the Pratt-normalised circle
+    a = (A, B, C, D) of circle_fit, positive where A|p|^2 + B u + C v + D > 0."""
     A, B, C, D = a
     F = A * (u * u + v * v) + B * u + C * v + D
     # F = delta (1 + A delta) for the signed distance delta from the circle.
-    distance = 2 * F / (1 + np.sqrt(np.maximum(1 + 4 * A * F, 0.0)))
-    return a, distance
+    return 2 * F / (1 + np.sqrt(np.maximum(1 + 4 * A * F, 0.0)))
 
 
 class _Curve:

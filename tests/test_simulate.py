@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import pathlib
+import signal
 import tomllib
 
 import dolfinx
@@ -14,12 +15,13 @@ from mpi4py import MPI
 import models
 from growth.density import CUBIC, DensityParameters
 from growth.joint import density_field, stimulated_nodes
+from models.parallel import StopRequested
 from models.tags import RUDIMENTS
 from runs import batch, checkpoint, output
 from runs import config as run_config
 from runs.metrics import is_timing
 from runs.provenance import code_version
-from runs.simulate import RunError, run
+from runs.simulate import STOP_EXIT, RunError, run, stoppable
 from runs.zones import initial_mesh
 from solvers.joint_pose import PoseError, into_pose
 
@@ -563,3 +565,24 @@ def test_a_pose_the_grown_shape_cannot_press_is_named(comm):
     move(jm.mesh, body_nodes(jm.mesh, jm.cell_tags, Body.DISTAL), shift=across)
     with pytest.raises(PoseError, match=r"^step 3 pose 90: pressed along .* no longer meets"):
         into_pose(jm, config.joint, config.joint_at("90"), "step 3 pose 90")
+
+
+def test_a_study_stopped_exits_as_the_signal_and_says_the_same_command_goes_on(capsys):
+    """runs.simulate.stoppable, the main of benchmarks/convergence.py and
+    nodal_meshes.py: a stop raised in the study's run ends the process with the
+    signal's exit code, its message on rank 0."""
+    saved = {name: signal.getsignal(getattr(signal, name)) for name in STOP_EXIT}
+
+    def study():
+        raise StopRequested("SIGTERM")
+
+    try:
+        with pytest.raises(SystemExit) as stopped:
+            stoppable(study, "study")
+    finally:
+        for name, handler in saved.items():
+            signal.signal(getattr(signal, name), handler)
+    assert stopped.value.code == STOP_EXIT["SIGTERM"] == 143
+    printed = capsys.readouterr().out
+    if MPI.COMM_WORLD.rank == 0:
+        assert "[study] stopped on SIGTERM: the same command goes on from here" in printed

@@ -13,6 +13,8 @@ The figures of a run:
   in 3D on the sagittal section and on the surface. The distal rudiment is
   drawn turned into the pose at the rest gap: the 10 um past first touch,
   and the approach to it, are not drawn;
+- in 3D, the same seen en face: each articular surface along its own axis
+  from the joint (runs/report/en_face.py), on a scale that holds the peak;
 - the chondrocyte density Cd (the biological rate), the mechanical rate and
   the total rate at the first step of each kind of phase;
 - the sagittal views (3D) and sections at steps 0, 2 and 10 (Figs. 4-6), with
@@ -49,6 +51,7 @@ from models.tags import RUDIMENTS
 from models.validation import ParameterError, check, number, whole
 from runs.checkpoint import CheckpointError, read_state
 from runs.config import RunConfig, load
+from runs.report import en_face
 from runs.report.pictures import Layer, Panel, Picture, Scale, View, render
 
 # -- A run's files ------------------------------------------------------------------------
@@ -405,7 +408,7 @@ class FigureOptions:
 @dataclass
 class Figure:
     """One picture (one frame) or an animation (several) of panel rows, seen
-    through the kind's `view` ("sagittal" or "rotated")."""
+    through the kind's `view` ("sagittal", "rotated" or "en_face")."""
 
     key: str  # names it in the page: one word
     title: str
@@ -428,10 +431,13 @@ class Quantity:
     bar: str  # the colour bar's title, one per quantity
     cmap: str
     symmetric: bool  # a diverging scale about 0
+    clipped: bool = True  # its scale ends at FigureOptions.clip_percentile, else at the peak
 
 
 QUANTITIES = {
     "sigma_h": Quantity("sigma_h", "sigma_h, kPa", "coolwarm", True),
+    # The contact's peak is what an en-face view is for: not clipped.
+    "sigma_h_peak": Quantity("sigma_h", "sigma_h, kPa", "coolwarm", True, clipped=False),
     "Cd": Quantity("Cd, the biological rate", "Cd, 1/step", "viridis", False),
     "rate_mechanical": Quantity("mechanical rate", "mech., 1/step", "PuOr", True),
     "rate_total": Quantity("total rate", "total, 1/step", "viridis", False),
@@ -515,6 +521,46 @@ def sigma_figure(run: RunFolder, kind: str) -> Figure | Absent | None:
     )
 
 
+def en_face_figure(run: RunFolder, kind: str) -> Figure | Absent | None:
+    """3D: sigma_h in every pose (and their mean) of the first step of a static or
+    dynamic phase on each articular surface, seen en face from the joint."""
+    if run.dim != 3:
+        return None
+    found = _step_fields(run, kind, "sigma_h en face")
+    if not isinstance(found, tuple):
+        return found
+    step, title, grid = found
+    poses = list(run.config.phase_of_step(step).poses)
+    frames = models.layout(run.config.joint)
+    # A plate's face is cut to where a head of the rudiment's radius can press it.
+    reach = en_face.REACH_RADII * run.config.joint.rudiment.radius_mm
+    rows = {body: [] for body in RUDIMENTS}
+    for pose in poses + (["mean"] if len(poses) > 1 else []):
+        name = f"sigma_h_{pose}_MPa"
+        if name not in grid.point_data:
+            continue  # sigma_figure names it
+        shown = grid.copy()
+        shown.point_data["sigma_h_kPa"] = 1e3 * np.asarray(grid.point_data[name])
+        label = f"pose {pose}" if pose != "mean" else "mean over the poses"
+        for body, row in rows.items():
+            face = en_face.articular_face(shown, body, frames[body], reach)
+            row.append(
+                Panel(f"{body.name.lower()}, {label}", [Layer(face, "sigma_h_kPa", "sigma_h_peak")])
+            )
+    if not any(rows.values()):
+        return Absent(title, f"the fields of step {step} hold no sigma_h")
+    return Figure(
+        f"en-face-{kind}",
+        title,
+        f"Hydrostatic stress sigma_h (kPa, tension positive) on each articular surface in "
+        f"each pose of step {step}, seen from the joint along the rudiment's own axis "
+        f"(the proximal with anterior up; the cells within {en_face.FACING_DEG:g} deg of "
+        "facing the joint), on a scale that holds the peak.",
+        [list(rows.values())],
+        view="en_face",
+    )
+
+
 def growth_figure(run: RunFolder, kind: str) -> Figure | Absent | None:
     """Cd, the mechanical and the total growth rate at the first step of a phase of `kind`."""
     found = _step_fields(run, kind, "growth rates")
@@ -532,7 +578,9 @@ def growth_figure(run: RunFolder, kind: str) -> Figure | Absent | None:
     shown.point_data.update(
         {"Cd": cd, "rate_mechanical": mechanical, "rate_total": biological + mechanical}
     )
-    quantities = ["Cd", "rate_total"] if kind == "biological" else list(QUANTITIES)[1:]
+    quantities = (
+        ["Cd", "rate_total"] if kind == "biological" else ["Cd", "rate_mechanical", "rate_total"]
+    )
     rows = [[] for _ in range(run.dim - 1)]
     for quantity in quantities:
         panels = _field_rows([(QUANTITIES[quantity].name, shown)], quantity, quantity, run.dim)
@@ -667,6 +715,7 @@ def figures(run: RunFolder, bio: RunFolder | None, options: FigureOptions) -> li
         The figures; the files they found missing are in run.problems.
     """
     made = [sigma_figure(run, kind) for kind in ("static", "dynamic")]
+    made += [en_face_figure(run, kind) for kind in ("static", "dynamic")]
     made += [growth_figure(run, kind) for kind in ("static", "dynamic", "biological")]
     made += [shapes_figure(run, bio, options), rotated_figure(run), animation(run, bio)]
     return [f for f in made if f is not None]
@@ -708,7 +757,11 @@ def views(figures: list[Figure], dim: int, options: FigureOptions) -> dict[str, 
                 np.sin(elevation),
             ]
         )
-        directions = {"sagittal": ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), "rotated": (-eye, (0, 0, 1))}
+        directions = {
+            "sagittal": ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+            "rotated": (-eye, (0, 0, 1)),
+            "en_face": (en_face.DIRECTION, en_face.UP),
+        }
     return {
         name: View.framing(b, *directions[name], margin=options.margin)
         for name, b in bounds.items()
@@ -725,11 +778,12 @@ def scales(figures: list[Figure], percentile: float) -> dict[str, Scale]:
     out = {}
     for name, v in values.items():
         v, quantity = np.concatenate(v), QUANTITIES[name]
+        kept = percentile if quantity.clipped else 100.0
         if quantity.symmetric:
-            high = float(np.percentile(np.abs(v), percentile))
+            high = float(np.percentile(np.abs(v), kept))
             low = -high
         else:
-            low, high = (float(x) for x in np.percentile(v, [100 - percentile, percentile]))
+            low, high = (float(x) for x in np.percentile(v, [100 - kept, kept]))
         if not high > low:  # a field that is one value everywhere
             low, high = low - 1e-12 - abs(low) * 1e-6, high + 1e-12 + abs(high) * 1e-6
         out[name] = Scale(quantity.bar, quantity.cmap, low, high)

@@ -59,6 +59,29 @@ def test_the_articular_face_is_the_cap_within_60_degrees_turned_onto_z(grid, bod
     assert "height" in face.point_data
 
 
+def test_a_face_stands_out_by_how_far_the_other_lies_behind_it(grid):
+    """The proximal face against itself moved 7 um away from the joint (+z): every
+    point stands 7 um out, where the moved face lies under it; against itself, 0."""
+    joint, g = grid
+    if g is None:
+        return
+    face = en_face.articular_face(g, Body.PROXIMAL, models.layout(joint)[Body.PROXIMAL])
+    behind = face.translate((0.0, 0.0, 0.007), inplace=False)
+    height = en_face.height_over(face, behind)
+    assert np.mean(np.isfinite(height)) > 0.95  # the rim's points may fall off the edge
+    assert np.nanmax(np.abs(height - 0.007)) < 1e-9
+    assert np.nanmax(np.abs(en_face.height_over(face, face))) < 1e-9
+
+
+@pytest.mark.parametrize("body", [Body.PROXIMAL, Body.DISTAL])
+def test_a_rudiments_far_end_lies_its_length_from_its_tip(grid, body):
+    joint, g = grid
+    if g is None:
+        return
+    frame = models.layout(joint)[body]
+    assert en_face.far_end(g, body, frame) == pytest.approx(frame.length_mm, abs=1e-9)
+
+
 def test_the_rotation_turns_any_axis_onto_z():
     rng = np.random.default_rng(1)
     for a in [*rng.normal(size=(5, 3)), np.array([0, 0, 1.0]), np.array([0, 0, -1.0])]:

@@ -19,7 +19,8 @@ The figures of a run:
   the total rate at the first step of each kind of phase;
 - the sagittal views (3D) and sections at steps 0, 2 and 10 (Figs. 4-6), with
   the outline of a biological-only run at the same step over each rudiment
-  that both runs start with alike;
+  that both runs start with alike; in 3D, each of those rudiments' articular
+  surface en face, coloured by its height over the biological-only run's;
 - the 3D ball and socket's last step in a rotated view (Fig. 5D);
 - the growing joint, one frame a step, over its outline at step 0.
 
@@ -438,6 +439,7 @@ QUANTITIES = {
     "sigma_h": Quantity("sigma_h", "sigma_h, kPa", "coolwarm", True),
     # The contact's peak is what an en-face view is for: not clipped.
     "sigma_h_peak": Quantity("sigma_h", "sigma_h, kPa", "coolwarm", True, clipped=False),
+    "height": Quantity("height over biological-only", "height, um", "PuOr_r", True, clipped=False),
     "Cd": Quantity("Cd, the biological rate", "Cd, 1/step", "viridis", False),
     "rate_mechanical": Quantity("mechanical rate", "mech., 1/step", "PuOr", True),
     "rate_total": Quantity("total rate", "total, 1/step", "viridis", False),
@@ -654,6 +656,49 @@ def shapes_figure(run: RunFolder, bio: RunFolder | None, options: FigureOptions)
     )
 
 
+def height_figure(run: RunFolder, bio: RunFolder | None, options: FigureOptions):
+    """3D: each articular surface's height over the biological-only run's at the
+    shape steps after the start, seen en face, on the rudiments both runs build alike."""
+    bodies = _reference(bio, run)
+    if run.dim != 3 or not bodies:
+        return None
+    steps = [s for s in shape_steps(run, options) if s > 0 and s <= bio.completed_steps]
+    title = "height over biological-only growth, en face, at steps " + ", ".join(map(str, steps))
+    frames = models.layout(run.config.joint)
+    reach = en_face.REACH_RADII * run.config.joint.rudiment.radius_mm
+    rows = {body: [] for body in bodies}
+    for step in steps:
+        grown, reference = run.checkpoint(step), bio.checkpoint(step)
+        if grown is None or reference is None:
+            continue
+        for grid in (grown, reference):
+            grid.point_data["body"] = node_bodies(grid)
+        for body, row in rows.items():
+            face = en_face.articular_face(grown, body, frames[body], reach)
+            under = en_face.articular_face(reference, body, frames[body], reach)
+            # Each from its own far end: a distal rudiment sits where its run's
+            # realignment put it.
+            lengthened = en_face.far_end(grown, body, frames[body]) - en_face.far_end(
+                reference, body, frames[body]
+            )
+            face.point_data["height_um"] = 1e3 * (en_face.height_over(face, under) + lengthened)
+            row.append(
+                Panel(f"{body.name.lower()}, step {step}", [Layer(face, "height_um", "height")])
+            )
+    if not any(rows.values()):
+        return Absent(title, "the checkpoints are missing (see above)")
+    return Figure(
+        "height",
+        title,
+        f"How far each articular surface stands out towards the joint beyond the surface of "
+        f"the biological-only run {bio.name} at the same step, each measured from its own "
+        "rudiment's far end (um, along the rudiment's axis; grey where that surface is not "
+        "under it), seen en face as the sigma_h figures.",
+        [list(rows.values())],
+        view="en_face",
+    )
+
+
 def rotated_figure(run: RunFolder) -> Figure | Absent | None:
     """The 3D ball and socket's last step seen from below the plate (Fig. 5D)."""
     if run.config.joint.kind != "ball_and_socket" or run.dim != 3:
@@ -717,7 +762,8 @@ def figures(run: RunFolder, bio: RunFolder | None, options: FigureOptions) -> li
     made = [sigma_figure(run, kind) for kind in ("static", "dynamic")]
     made += [en_face_figure(run, kind) for kind in ("static", "dynamic")]
     made += [growth_figure(run, kind) for kind in ("static", "dynamic", "biological")]
-    made += [shapes_figure(run, bio, options), rotated_figure(run), animation(run, bio)]
+    made += [shapes_figure(run, bio, options), height_figure(run, bio, options)]
+    made += [rotated_figure(run), animation(run, bio)]
     return [f for f in made if f is not None]
 
 
@@ -779,11 +825,12 @@ def scales(figures: list[Figure], percentile: float) -> dict[str, Scale]:
     for name, v in values.items():
         v, quantity = np.concatenate(v), QUANTITIES[name]
         kept = percentile if quantity.clipped else 100.0
+        # NaN marks where a quantity has no value (a height without a surface under it).
         if quantity.symmetric:
-            high = float(np.percentile(np.abs(v), kept))
+            high = float(np.nanpercentile(np.abs(v), kept))
             low = -high
         else:
-            low, high = (float(x) for x in np.percentile(v, [100 - kept, kept]))
+            low, high = (float(x) for x in np.nanpercentile(v, [100 - kept, kept]))
         if not high > low:  # a field that is one value everywhere
             low, high = low - 1e-12 - abs(low) * 1e-6, high + 1e-12 + abs(high) * 1e-6
         out[name] = Scale(quantity.bar, quantity.cmap, low, high)

@@ -664,6 +664,8 @@ def height_figure(run: RunFolder, bio: RunFolder | None, options: FigureOptions)
         return None
     steps = [s for s in shape_steps(run, options) if s > 0 and s <= bio.completed_steps]
     title = "height over biological-only growth, en face, at steps " + ", ".join(map(str, steps))
+    if not steps:
+        return Absent(title, f"{bio.name} has not reached a shape step after the start")
     frames = models.layout(run.config.joint)
     reach = en_face.REACH_RADII * run.config.joint.rudiment.radius_mm
     rows = {body: [] for body in bodies}

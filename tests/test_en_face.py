@@ -104,3 +104,94 @@ def test_both_faces_render_in_one_view(grid):
     # Most of each panel's disc is drawn: not the white background.
     drawn = np.mean(np.any(image < 240, axis=2))
     assert drawn > 0.15
+
+
+HINGE_3D = """
+name = "hinge-3d-coarse"
+[geometry]
+kind = "hinge"
+dim = 3
+mesh = "coarse"
+capsule = false
+[poses]
+45 = { sagittal_deg = 45.0 }
+90 = { sagittal_deg = 90.0 }
+[[phases]]
+kind = "static"
+steps = 1
+poses = ["45"]
+[[phases]]
+kind = "dynamic"
+steps = 1
+poses = ["45", "90"]
+[growth]
+biological_share = 0.8
+integrator = "fixed"
+substeps = 1
+max_strain_increment = 0.25
+"""
+BIOLOGICAL_3D = """
+name = "biological-3d"
+[geometry]
+kind = "hinge"
+dim = 3
+mesh = "coarse"
+capsule = false
+[poses]
+45 = { sagittal_deg = 45.0 }
+[[phases]]
+kind = "biological"
+steps = 2
+[growth]
+integrator = "fixed"
+substeps = 1
+"""
+
+
+@pytest.fixture(scope="module")
+def runs3d(tmp_path_factory):
+    """A coarse 3D hinge (a static step at 45 deg, a dynamic one at 45 and 90) and
+    biological-only growth of the same geometry, two steps each, run from their files
+    as a user runs them, for the report to read."""
+    from mpi4py import MPI
+
+    from runs import config as run_config
+    from runs.simulate import run
+
+    comm = MPI.COMM_WORLD
+    top = pathlib.Path(
+        comm.bcast(str(tmp_path_factory.mktemp("runs3d")) if comm.rank == 0 else None)
+    )
+    names = []
+    for text in (HINGE_3D, BIOLOGICAL_3D):
+        path = top / f"{len(names)}.toml"
+        if comm.rank == 0:
+            path.write_text(text)
+        comm.barrier()
+        config = run_config.load(path)
+        run(config, top / config.name, comm=comm)
+        names.append(config.name)
+    return top, *names
+
+
+def test_a_3d_run_shows_its_surfaces_en_face_and_their_height_over_biological_growth(runs3d):
+    from mpi4py import MPI
+
+    from runs.report.figures import Figure, FigureOptions, RunFolder, figures, render_all
+
+    if MPI.COMM_WORLD.rank != 0:
+        return  # the report reads and renders on rank 0
+    top, hinge, bio = runs3d
+    run, reference = RunFolder.open(top / hinge), RunFolder.open(top / bio)
+    options = FigureOptions(shape_steps=(0, 1, 2))
+    made = {f.key: f for f in figures(run, reference, options) if isinstance(f, Figure)}
+    assert {"en-face-static", "en-face-dynamic", "height"} <= set(made)
+    # The dynamic step: a row per rudiment, a column per pose (45, 90) and their mean.
+    assert [len(row) for row in made["en-face-dynamic"].frames[0]] == [3, 3]
+    heights = [
+        np.asarray(p.layers[0].mesh["height_um"]) for row in made["height"].frames[0] for p in row
+    ]
+    # Loaded growth differs from biological-only growth where the rudiments press.
+    assert max(np.nanmax(np.abs(h)) for h in heights) > 0.1
+    rendered = render_all({run.name: list(made.values())}, {run.name: 3}, options)[run.name]
+    assert {r.key for r in rendered} == set(made)

@@ -106,14 +106,17 @@ def test_both_faces_render_in_one_view(grid):
     assert drawn > 0.15
 
 
-HINGE_3D = """
-name = "hinge-3d-coarse"
+GEOMETRY_3D = """
 [geometry]
 kind = "hinge"
 dim = 3
 mesh = "coarse"
 capsule = false
-[poses]
+"""
+HINGE_3D = (
+    'name = "hinge-3d-coarse"'
+    + GEOMETRY_3D
+    + """[poses]
 45 = { sagittal_deg = 45.0 }
 90 = { sagittal_deg = 90.0 }
 [[phases]]
@@ -130,14 +133,11 @@ integrator = "fixed"
 substeps = 1
 max_strain_increment = 0.25
 """
-BIOLOGICAL_3D = """
-name = "biological-3d"
-[geometry]
-kind = "hinge"
-dim = 3
-mesh = "coarse"
-capsule = false
-[poses]
+)
+BIOLOGICAL_3D = (
+    'name = "biological-3d"'
+    + GEOMETRY_3D
+    + """[poses]
 45 = { sagittal_deg = 45.0 }
 [[phases]]
 kind = "biological"
@@ -146,6 +146,7 @@ steps = 2
 integrator = "fixed"
 substeps = 1
 """
+)
 
 
 @pytest.fixture(scope="module")

@@ -536,18 +536,21 @@ def en_face_figure(run: RunFolder, kind: str) -> Figure | Absent | None:
     frames = models.layout(run.config.joint)
     # A plate's face is cut to where a head of the rudiment's radius can press it.
     reach = en_face.REACH_RADII * run.config.joint.rudiment.radius_mm
+    # One face per rudiment, cut once: it carries every pose's field as point data.
+    faces = {body: en_face.articular_face(grid, body, frames[body], reach) for body in RUDIMENTS}
     rows = {body: [] for body in RUDIMENTS}
     for pose in poses + (["mean"] if len(poses) > 1 else []):
         name = f"sigma_h_{pose}_MPa"
         if name not in grid.point_data:
             continue  # sigma_figure names it
-        shown = grid.copy()
-        shown.point_data["sigma_h_kPa"] = 1e3 * np.asarray(grid.point_data[name])
         label = f"pose {pose}" if pose != "mean" else "mean over the poses"
         for body, row in rows.items():
-            face = en_face.articular_face(shown, body, frames[body], reach)
+            shown = faces[body].copy()
+            shown.point_data["sigma_h_kPa"] = 1e3 * np.asarray(faces[body].point_data[name])
             row.append(
-                Panel(f"{body.name.lower()}, {label}", [Layer(face, "sigma_h_kPa", "sigma_h_peak")])
+                Panel(
+                    f"{body.name.lower()}, {label}", [Layer(shown, "sigma_h_kPa", "sigma_h_peak")]
+                )
             )
     if not any(rows.values()):
         return Absent(title, f"the fields of step {step} hold no sigma_h")

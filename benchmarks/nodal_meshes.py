@@ -56,6 +56,10 @@ RUNS = ("hinge-3d-share80", "ball_and_socket-3d-share80")
 # (size_mm, contact facets): the 3D study's coarse, shipped and fine levels.
 LEVELS = ((0.125, 4), (0.0625, 8), (0.03125, 16))
 NODAL = {"growth.stimulus_length_mm": 0.0}
+# The nodal reading draws the contact onto a zone smaller than a facet (its collapse),
+# which only the set of points sees (solvers/contact.py, active_set); the study's
+# records from before the set of facets became the default are on it too.
+NODAL_CONTACT = {"active_set": "points", "warm_start": False}
 FULL_STEPS = 10  # on the two coarser levels
 FINE_MIN_STEPS = 4
 RECORDS = HERE / "results" / "nodal-meshes-runs"
@@ -68,10 +72,16 @@ FINE_COLUMNS = ("body", "plane", "arc_mm", "t_mm", "h_mm")
 
 
 def configured(name: str, size_mm: float, facets: int):
-    """The shipped run under the nodal reading on the mesh (size_mm, facets)."""
+    """The shipped run under the nodal reading on the mesh (size_mm, facets), its contact
+    on the set of points (NODAL_CONTACT)."""
     config = with_options(load(name), NODAL)
     mesh = models.MeshSize(size_mm=size_mm, contact_facets=facets)
-    config = dataclasses.replace(config, joint=config.joint.replace(mesh=mesh))
+    contact = dataclasses.replace(config.solver.contact, **NODAL_CONTACT)
+    config = dataclasses.replace(
+        config,
+        joint=config.joint.replace(mesh=mesh),
+        solver=dataclasses.replace(config.solver, contact=contact),
+    )
     return dataclasses.replace(config, name=f"{name}-nodal-h{size_mm:g}")
 
 

@@ -3,15 +3,18 @@
 Per paired slave quadrature point q the linearised gap is
 g_q(u) = g0_q + N_q . u, N_q = [phi_slave n, -phi_master n] on the dofs of
 both facets. Each slave facet f (area A_f) carries one constraint, on its
-points in contact (the active set is a set of points): with W_f the weight of
-those points, the facet's gap is their mean G_f = G0_f + N_f . u and its force
+points in contact: all its points where the facet is in the set (by default,
+active_set "facets"), or those of its points that press (active_set "points").
+With W_f the weight of those points, the facet's gap is their mean
+G_f = G0_f + N_f . u and its force
 A_f p_f, p_f = max(0, lambda_f - eps_f G_f): a penalty with augmented-
 Lagrangian (Uzawa) multipliers lambda, so that the penetration shrinks with
 the updates instead of with a larger, worse conditioned eps. The penalty
 weighs the whole facet, not W_f: a facet touching with one point would
-otherwise be a soft spring and its multiplier converge slowly. A point is in
-contact where lambda_f - eps_f g_q > 0. With the active set fixed the problem
-is linear:
+otherwise be a soft spring and its multiplier converge slowly. A facet is in
+contact where lambda_f - eps_f G_f > 0 over all its points; in the set of
+points, a point is where lambda_f - eps_f g_q > 0. With the active set fixed
+the problem is linear:
 
     (K + sum_f A_f eps_f N_f^T N_f) u = sum_f A_f (lambda_f - eps_f G0_f) N_f^T.
 
@@ -31,11 +34,11 @@ loose linear solves (unsettled_rtol) warm-started from each other: these only
 move the set, mostly shedding a ring of rim facets per iteration after the
 first set overshoots. Once the set has settled, solves are accurate and the
 multiplier updates start. The multipliers thus never see a loose solve's
-error. The set itself follows the path: a preconditioner that moves the loose
+error. A set of points follows the path: a preconditioner that moves the loose
 solves differently (another smoother; GAMG on another number of ranks) may
 settle on a neighbouring set, within active_set_tolerance (docs/contact-solver.md
-gives the measured spread). One preconditioner, built for the first set,
-serves all of them.
+gives the measured spread); a set of facets settles on the one state of its
+multipliers. One preconditioner, built for the first set, serves all of them.
 
 dolfinx has no form for the coupling, so it is added to the assembled PETSc
 matrix with global dof numbers. The union of the elastic sparsity and the
@@ -110,13 +113,27 @@ class ContactParameters:
     # set's path from there, carry that solve's error (its preconditioner's, its ranks').
     first_update_loose: bool = False
     # Start a solve from the state a solve of a nearby problem left (solvers/warm_start.py):
-    # the same pose a sub-step earlier. It took a 2D hinge pose from 8 active-set passes to
-    # 2, a 3D hinge pose at 90 degrees from 11 to 6 (0.57 of the time), one of the 3D static
-    # phase, whose contact grows fast, from 19 to 17. Off by default: the set a warm solve
-    # settles on carries the last one's, and over a run that moved the 2D hinge's outcomes
-    # (its distal curvature change by 23 % from growth.tolerance 0.01 to 0.0025, against
-    # 3 % cold; docs/contact-solver.md). False starts every solve from the rigid guess.
-    warm_start: bool = False
+    # the same pose a sub-step earlier. With the set of facets it ends where a cold solve
+    # does: the 2D hinge-share80 grew the cold run's shape to 1e-3 in half its active-set
+    # passes and 0.7 of its time (docs/contact-solver.md); a 3D pose a whole step later
+    # takes about as many passes as cold. False starts every solve from the rigid guess.
+    warm_start: bool = True
+    # What the active set is made of. "facets": a facet is in contact, with all its points,
+    # where its whole mean gap would press (lambda_f - eps_f G_f > 0): the problem of fixed
+    # multipliers is convex, its state unique, so a solve settles where it would from any
+    # start (a warm one included), in fewer passes (a 3D hinge run: 5.8 a pose against
+    # 7.9). A contact zone within one facet is not seen: its points pass into the other
+    # body (ContactResult.unseen_penetration_mm). "points": a facet holds its paired points
+    # that press (they join singly, and leave only with their whole facet: singly they
+    # cycled), its constraint the mean gap over them; a zone smaller than a facet still
+    # presses, but a facet keeps points that no longer press, so the settled set follows
+    # where the passes started (the rigid guess, or a warm start's last set).
+    active_set: str = "facets"
+    # With the set of facets, the deepest a paired point outside the settled set may lie in
+    # the other body, as a fraction of |applied displacement|: past it the solve goes on
+    # from its state on the set of points (ContactResult.on_points). A zone within one facet
+    # let a coarse sphere pass 57 % into a block.
+    max_point_penetration: float = 0.25
 
     def __post_init__(self):
         positive("penalty_factor", self.penalty_factor)
@@ -133,6 +150,15 @@ class ContactParameters:
         flag("loose_multiplier_updates", self.loose_multiplier_updates)
         flag("first_update_loose", self.first_update_loose)
         flag("warm_start", self.warm_start)
+        choice("active_set", self.active_set, ("points", "facets"))
+        number("max_point_penetration", self.max_point_penetration, 0.0, 1.0, low_open=True)
+        # A set of points settles where it started: warm, it follows the last solve's set.
+        check(
+            "warm_start",
+            self.warm_start,
+            not (self.warm_start and self.active_set == "points"),
+            'false with active_set = "points" (its settled set follows its start)',
+        )
 
 
 def multiplier_errors(
@@ -188,6 +214,14 @@ class ContactResult:
     load_force: np.ndarray = None  # force of the loading on the loaded surface, N
     state: ContactState = None  # this rank's part of the solve's end, for a warm start
     warm: bool = False  # whether the solve started from a given state
+    # The largest -gap of a paired point outside the settled set: how deep a contact zone
+    # that no constraint sees (on the set of facets, a zone within one facet) let the bodies
+    # pass into each other. Points of a facet in the set may lie deeper or open, their mean
+    # gap held.
+    unseen_penetration_mm: float = 0.0
+    # Whether a set of facets left a point deeper than max_point_penetration and the solve
+    # went on from there on the set of points.
+    on_points: bool = False
 
 
 def _add_outer(A, dofs, N, scale, chunk=256):
@@ -487,20 +521,43 @@ class ContactSolver:
             # Named on the first solve that may start warm, not at construction: the
             # parameters may be set after it (a few array passes over the cells).
             self._dof_keys, self._dofs_named = warm_start.block_dof_keys(self.V), True
+        warm = warm if p.warm_start else None
+        result = self._settle(load_displacement_mm, label, monitor, warm, p.active_set)
+        scale = float(np.linalg.norm(load_displacement_mm))
+        if p.active_set == "points" or result.unseen_penetration_mm <= (
+            p.max_point_penetration * scale
+        ):
+            return result
+        # A contact zone within one facet, which no facet's whole mean gap sees: its points
+        # went into the other body. The set of points sees it; it starts from this state.
+        start = warm_start.gathered(result.state, self.comm)
+        on_points = self._settle(load_displacement_mm, label, monitor, start, "points")
+        on_points.on_points = True
+        on_points.active_set_iterations += result.active_set_iterations
+        on_points.krylov_iterations = result.krylov_iterations + on_points.krylov_iterations
+        on_points.timings["passes"] = result.timings["passes"] + on_points.timings["passes"]
+        for key in ("assembly_s", "solve_s", "postprocess_s"):
+            on_points.timings[key] += result.timings[key]
+        on_points.warm = result.warm
+        return on_points
+
+    def _settle(self, load_displacement_mm, label, monitor, warm, mode) -> ContactResult:
+        """The active-set passes of one solve on the set `mode`, from `warm` or, if None,
+        from the rigid guess."""
+        p = self.parameters
         bcs = self._conditions(load_displacement_mm)
         scale = float(np.linalg.norm(load_displacement_mm))
         P = self.pairs
-        warm = warm if p.warm_start else None
         if warm is None:
             self._rigid_guess(load_displacement_mm, p.initial_overlap_fraction)
             # Surfaces built touching (a capsule about the rudiments, a layer on a block) start
             # in the set: their gaps are zero to round-off, of either sign, and a body held by
             # such contacts alone would otherwise float free in the first solve.
-            active = self.gaps() < _TOUCHING * scale
+            active = self._as_set(self.gaps() < _TOUCHING * scale, mode)
             multiplier = np.zeros(len(P.penalty))
             self._rigid_guess(load_displacement_mm, 1.0)
         else:
-            active, multiplier = self._start_from(warm, load_displacement_mm, bcs, scale)
+            active, multiplier = self._start_from(warm, load_displacement_mm, bcs, scale, mode)
         # The preconditioner of the first solve serves the whole solve: the active-set
         # iterations change the operator only by the penalty of rim facets.
         self._prepare_preconditioner(bcs, active)
@@ -538,13 +595,19 @@ class ContactSolver:
                 # Facets not enforced in this solve keep a zero multiplier: their gap is
                 # the unconstrained overlap, and a multiplier from it would overshoot.
                 trial = multiplier - P.penalty * G
-                # Points join where they would press; they leave only with their whole facet.
-                # Letting single points leave made rim facets cycle between two subsets.
-                outside = (
-                    multiplier[:, None] - P.penalty[:, None] * g
-                )  # pressure a point would take
-                joining = outside > 0
-                new_active = (active & (pressed & (trial > 0))[:, None]) | joining
+                if mode == "facets":
+                    # A facet's pressure from its whole mean gap, in or out of the set.
+                    _, G_whole = P.mean(P.weights > 0, g)
+                    outside = np.broadcast_to((multiplier - P.penalty * G_whole)[:, None], g.shape)
+                    new_active = outside > 0
+                else:
+                    # Points join where they would press; they leave only with their whole
+                    # facet. Letting single points leave made rim facets cycle.
+                    outside = (
+                        multiplier[:, None] - P.penalty[:, None] * g
+                    )  # pressure a point would take
+                    joining = outside > 0
+                    new_active = (active & (pressed & (trial > 0))[:, None]) | joining
                 flips = new_active != active
                 point_pressure = np.where(active, trial[:, None], outside)
                 changed, n_active = (
@@ -624,6 +687,9 @@ class ContactSolver:
         result.active, result.multiplier = active, multiplier
         result.load_displacement_mm = np.asarray(load_displacement_mm, dtype=float)
         result.state, result.warm = self._state(active, multiplier), warm is not None
+        result.unseen_penetration_mm = self.comm.allreduce(
+            float(np.max(-g[~active], initial=0.0)), op=MPI.MAX
+        )
         result.timings = dict(
             self.setup_times,
             assembly_s=t_assemble,
@@ -633,7 +699,15 @@ class ContactSolver:
         )
         return result
 
-    def _start_from(self, warm, load_displacement_mm, bcs, scale):
+    @staticmethod
+    def _as_set(points: np.ndarray, mode: str) -> np.ndarray:
+        """The active set of these points (facets, points) on the set `mode`: themselves,
+        or on "facets" every point of a facet that has one."""
+        if mode == "facets":
+            return np.repeat(points.any(axis=1)[:, None], points.shape[1], axis=1)
+        return points
+
+    def _start_from(self, warm, load_displacement_mm, bcs, scale, mode):
         """Set u from a warm state, the loaded surface to this load; (active set,
         multipliers) from the state's rows, and for rows it lacks as a cold start does
         (from the gaps of that u, multipliers 0). The displacement is taken only where the
@@ -652,10 +726,11 @@ class ContactSolver:
             bc.set(self.u.x.array)
         rows = warm_start.match(warm.row_keys, self._row_keys)
         found, rows = rows >= 0, np.maximum(rows, 0)
+        touching = self.gaps() < _TOUCHING * scale
         if not len(warm.multiplier):
-            return self.gaps() < _TOUCHING * scale, np.zeros(len(found))
-        active = np.where(found[:, None], warm.active[rows], self.gaps() < _TOUCHING * scale)
-        return active, np.where(found, warm.multiplier[rows], 0.0)
+            return self._as_set(touching, mode), np.zeros(len(found))
+        active = np.where(found[:, None], warm.active[rows], touching)
+        return self._as_set(active, mode), np.where(found, warm.multiplier[rows], 0.0)
 
     def _state(self, active, multiplier) -> ContactState:
         """This rank's part of the solve's end (its owned block dofs and its rows)."""

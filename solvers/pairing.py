@@ -223,9 +223,9 @@ class Pairs:
     quadrature point: P2 has about four surface nodes per facet pair in 3D, and
     enforcing g = 0 at every quadrature point would lock the surface into a
     checkerboard of pressures. The constraint is the mean gap over the facet's
-    points in contact (`restricted`), not over the whole facet: a contact zone
-    smaller than one facet, which a whole-facet mean cannot see, still presses.
-    Rows are padded with zero coefficients.
+    points in contact (`restricted`): all of them (the contact solver's set of
+    facets), or those that press (its set of points, which sees a contact zone
+    smaller than one facet). Rows are padded with zero coefficients.
     """
 
     weights: np.ndarray  # (n, q) quadrature weights of the slave facet points, mm^2 (mm in 2D)

@@ -6,7 +6,12 @@ from mpi4py import MPI
 
 from models.tags import Body, Surface
 from solvers import loading, poses
-from solvers.contact import ActiveSetError, ContactParameters, ContactSolver, multiplier_errors
+from solvers.contact import (
+    ActiveSetError,
+    ContactParameters,
+    ContactSolver,
+    multiplier_errors,
+)
 from solvers.elasticity import CARTILAGE
 from solvers.linear import KrylovError, LinearSolverParameters
 from solvers.output import write_xdmf
@@ -135,21 +140,48 @@ def test_a_contact_zone_smaller_than_a_facet_is_seen(comm, dim):
     meshed at 0.2 mm: the contact zone (radius ~0.07 mm) lies inside one or two
     facets. The bodies must still not pass through each other: the deepest
     penetration of any slave quadrature point stays a small part of the
-    indentation (a mean gap over the whole facet let them pass by all of it)."""
+    indentation (a mean gap over the whole facet let them pass by all of it: the
+    set of points, active_set "points", is what sees such a zone)."""
     indentation = 0.005
     mesh, cells, facets = hertz_geometries.sphere_on_plane(
         comm, dim=dim, h_contact_mm=0.2, h_far_mm=0.2
     )
-    solver = _solver(mesh, cells, facets)
+    solver = _solver(
+        mesh, cells, facets, parameters=ContactParameters(active_set="points", warm_start=False)
+    )
     result = solver.solve(indentation * _down(dim), label=f"coarse sphere on plane {dim}D")
     penetration = comm.allreduce(float(np.max(-solver.gaps(), initial=0.0)), op=MPI.MAX)
     solver.destroy()
+    assert result.unseen_penetration_mm <= penetration
     print(
         f"\n{dim}D: force {result.contact_force[-1]:.3e} N, "
         f"deepest penetration {penetration / indentation:.2%}"
     )
     assert result.contact_force[-1] > 0  # on the slave (distal) body, pushing it back up
     assert penetration < 0.1 * indentation
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_set_of_facets_hands_a_zone_within_a_facet_to_the_set_of_points(comm, dim):
+    """The same coarse sphere on the set of facets: no facet's whole mean gap closes, and
+    the zone's points pass into the block (57 % of the indentation in 2D). Past
+    max_point_penetration the solve goes on from there on the set of points, and ends
+    where that set ends from the rigid guess: the bodies do not pass through each other."""
+    indentation = 0.005
+    mesh, cells, facets = hertz_geometries.sphere_on_plane(
+        comm, dim=dim, h_contact_mm=0.2, h_far_mm=0.2
+    )
+    results = {}
+    for mode in ("facets", "points"):
+        parameters = ContactParameters(active_set=mode, warm_start=mode == "facets")
+        solver = _solver(mesh, cells, facets, parameters=parameters)
+        result = solver.solve(indentation * _down(dim), label=f"coarse {mode}")
+        results[mode] = (result.on_points, float(result.contact_force[-1]))
+        penetration = comm.allreduce(float(np.max(-solver.gaps(), initial=0.0)), op=MPI.MAX)
+        solver.destroy()
+        assert penetration < 0.1 * indentation
+    assert results["facets"][0] and not results["points"][0]
+    assert results["facets"][1] == pytest.approx(results["points"][1], rel=1e-3)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -417,8 +449,18 @@ def test_krylov_cap_names_case_iteration_and_residual(comm):
         ("penetration_rtol", 2.0),
         ("search_radius_mm", 0.0),
         ("unsettled_rtol", 0.0),
+        ("active_set", "edges"),
+        ("max_point_penetration", 0.0),
     ],
 )
 def test_parameters_are_validated(key, value):
     with pytest.raises(ValueError, match=key):
         ContactParameters(**{key: value})
+
+
+def test_a_set_of_points_is_not_started_warm():
+    """A set of points settles where it started: a warm start would carry the last
+    solve's set, so the pair is refused, naming warm_start and the set."""
+    with pytest.raises(ValueError, match=r"warm_start.*active_set = \"points\""):
+        ContactParameters(active_set="points", warm_start=True)
+    assert not ContactParameters(active_set="points", warm_start=False).warm_start

@@ -351,8 +351,7 @@ def test_warm_poses_resume_from_the_checkpointed_states(comm, shared_tmp_path):
     sub-step resumes with its poses warm from the file, to the numbers and meshes of
     the uninterrupted run, digit for digit, "heun"'s predictor poses included."""
     config = hinge_configuration(biological_share=0.8, integrator="heun", tolerance=0.01)
-    contact = dataclasses.replace(config.solver.contact, warm_start=True)
-    config = dataclasses.replace(config, solver=dataclasses.replace(config.solver, contact=contact))
+    config = _with_contact(config, warm_start=True)
     whole = run(config, shared_tmp_path / "whole", comm=comm)
     part = shared_tmp_path / "part"
     run(config, part, stop_after=0.5, comm=comm)
@@ -371,6 +370,42 @@ def test_warm_poses_resume_from_the_checkpointed_states(comm, shared_tmp_path):
         # the predictor before it), warm ever after.
         flags = [r[f"pose_{pose}_warm_start"] for r in whole[1:] if r[f"pose_{pose}_warm_start"]]
         assert set(flags[1:]) == {"1"}, (pose, flags)
+
+
+def _with_contact(config, **contact):
+    solver = dataclasses.replace(
+        config.solver, contact=dataclasses.replace(config.solver.contact, **contact)
+    )
+    return dataclasses.replace(config, solver=solver)
+
+
+def test_a_warm_run_ends_where_a_cold_one_does(comm, shared_tmp_path):
+    """With the active set of facets (unique for given multipliers), a run whose poses
+    start from their last states grows the shape a cold run grows, to the contact
+    tolerance: every pose's force and every shape outcome within 1e-3, over the
+    adaptive sub-steps whose poses warm starts serve. (With the set of points a warm
+    run stayed on the sets it came from: the 2D hinge's distal curvature change moved
+    by -23 %, docs/contact-solver.md.)"""
+    config = hinge_configuration(biological_share=0.8, integrator="heun", tolerance=0.01)
+    cold = run(_with_contact(config, warm_start=False), shared_tmp_path / "cold", comm=comm)
+    warm = run(_with_contact(config, warm_start=True), shared_tmp_path / "warm", comm=comm)
+    assert len(warm) == len(cold)
+    served = [r for r in warm[1:] if "1" in {r[f"pose_{p}_warm_start"] for p in HINGE_POSES}]
+    assert served
+    outcomes = [
+        k
+        for k in cold[-1]
+        if k.endswith(("_force_mN", "_curvature_per_mm", "_depth_um", "_mm3")) and cold[-1][k]
+    ]
+    for c, w in zip(cold[1:], warm[1:]):
+        for k in outcomes:
+            if c[k]:
+                assert float(w[k]) == pytest.approx(float(c[k]), rel=1e-3, abs=1e-9), (c["step"], k)
+    passes = [
+        sum(int(r[f"pose_{p}_active_set_iterations"] or 0) for r in rows[1:] for p in HINGE_POSES)
+        for rows in (cold, warm)
+    ]
+    assert passes[1] < passes[0]
 
 
 def test_a_pose_without_contact_stops_the_run(comm, shared_tmp_path):

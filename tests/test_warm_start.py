@@ -88,8 +88,9 @@ def _largest(comm, values):
 def test_a_warm_solve_ends_where_a_cold_one_does(comm):
     """From the state of the solve at 80 % of the indentation, the solve at the full
     indentation gives the cold solve's force and sigma_h to the contact tolerance
-    (1e-4 of the load for the gap, a pressure error of about eps x that), in fewer
-    active-set passes; with warm_start = false the state is ignored."""
+    (1e-4 of the load for the gap, a pressure error of about eps x that), in no more
+    active-set passes and fewer Krylov iterations (a set of facets settles this cold
+    solve in 4 passes already); with warm_start = false the state is ignored."""
     nearby = _solve(comm, 0.8 * INDENTATION_MM)
     cold = _solve(comm, INDENTATION_MM)
     warm = _solve(comm, INDENTATION_MM, warm=nearby["state"])
@@ -106,8 +107,42 @@ def test_a_warm_solve_ends_where_a_cold_one_does(comm):
     assert warm["warm"] and not cold["warm"] and not ignored["warm"]
     assert warm["force"] == pytest.approx(cold["force"], rel=1e-4)
     assert difference < 1e-3
-    assert warm["passes"] < cold["passes"]
+    assert warm["passes"] <= cold["passes"] and warm["krylov"] < cold["krylov"]
     assert ignored["passes"] == cold["passes"] and ignored["force"] == cold["force"]
+
+
+def _rows(state):
+    """{row key: (active set, multiplier)} of a gathered state."""
+    return {
+        tuple(k): (tuple(a), m) for k, a, m in zip(state.row_keys, state.active, state.multiplier)
+    }
+
+
+def test_a_facet_set_settles_where_it_would_from_any_start(comm):
+    """active_set = "facets": the problem of fixed multipliers is convex, so the state a
+    solve settles on does not depend on where its passes start. From the rigid guess,
+    from the state at 80 % of the indentation, and from a state that presses every
+    paired facet with twice the largest multiplier, the solve ends on the same facets,
+    with the cold force and sigma_h to the contact tolerance."""
+    facets = ContactParameters(warm_start=True, active_set="facets")
+    cold = _solve(comm, INDENTATION_MM, parameters=facets)
+    nearby = _solve(comm, 0.8 * INDENTATION_MM, parameters=facets)["state"]
+    state = cold["state"]
+    pressing = warm_start.ContactState(
+        state.dof_keys,
+        state.u,
+        state.row_keys,
+        np.ones_like(state.active),
+        np.full_like(state.multiplier, 2 * state.multiplier.max()),
+    )
+    peak = _peak(comm, cold["sigma_h"])
+    for start in (nearby, pressing):
+        warm = _solve(comm, INDENTATION_MM, warm=start, parameters=facets)
+        ends, settled = _rows(warm["state"]), _rows(state)
+        assert warm["warm"] and ends.keys() == settled.keys()
+        assert all(ends[k][0] == settled[k][0] for k in ends)
+        assert warm["force"] == pytest.approx(cold["force"], rel=1e-4)
+        assert _largest(comm, warm["sigma_h"] - cold["sigma_h"]) < 1e-3 * peak
 
 
 def test_a_state_from_two_ranks_starts_a_serial_solve(comm):

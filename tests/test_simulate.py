@@ -223,22 +223,28 @@ def test_inhibition_that_stops_keeps_the_weight_and_never_shrinks_a_rudiment(com
         assert grown > volumes["resorbs"][body][1]
 
 
-def test_same_numbers_on_one_and_two_ranks(comm, shared_tmp_path):
+@pytest.mark.parametrize("warm,rel", [(False, 1e-6), (True, 1e-5)])
+def test_same_numbers_on_one_and_two_ranks(comm, shared_tmp_path, warm, rel):
     """Within an `mpirun -n 2` run: the whole hinge pipeline on both ranks
-    against the same on rank 0 alone."""
+    against the same on rank 0 alone. Warm, each pose starts from its last end, which
+    the ranks reach apart within the contact's tolerance, and the solve keeps that:
+    the peak compression 4e-6 apart (1e-6 and less cold)."""
     from mpi4py import MPI
 
     if comm.size == 1:
         pytest.skip("compares against a 2-rank run")
-    config = hinge_configuration(biological_share=0.8)
-    together = run(config, shared_tmp_path / "two", comm=comm)
-    alone = run(config, shared_tmp_path / "one", comm=MPI.COMM_SELF) if comm.rank == 0 else None
+    config = _with_contact(hinge_configuration(biological_share=0.8), warm_start=warm)
+    together = run(config, shared_tmp_path / f"two-{warm}", comm=comm)
+    one = shared_tmp_path / f"one-{warm}"
+    alone = run(config, one, comm=MPI.COMM_SELF) if comm.rank == 0 else None
     alone = comm.bcast(alone, root=0)
     for a, b in zip(numbers(together), numbers(alone)):
         for key, value in a.items():
-            if key in ("phase", "remeshed") or value == "" or key.endswith("iterations"):
+            if key in ("phase", "remeshed", "warm_start") or value == "":
                 continue
-            assert float(value) == pytest.approx(float(b[key]), rel=1e-6, abs=1e-12), key
+            if key.endswith(("iterations", "_warm_start")):
+                continue
+            assert float(value) == pytest.approx(float(b[key]), rel=rel, abs=1e-12), key
 
 
 def test_killed_run_resumes_to_the_same_numbers(comm, tmp_path):

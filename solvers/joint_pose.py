@@ -80,7 +80,6 @@ class Pose:
     # None without solver.contact.warm_start. `warm`: whether this solve started from one.
     contact_state: ContactState | None = None
     warm: bool = False
-    unseen_penetration_mm: float = 0.0  # outside the contact's settled set (ContactResult's)
 
 
 # The pairs of a pose: the rudiments' own first (its touch sets the indentation), then
@@ -279,7 +278,6 @@ def load_pose(
             },
             gathered(result.state, mesh.comm) if keeps_state else None,
             result.warm,
-            result.unseen_penetration_mm,
         )
     finally:
         mesh.geometry.x[:] = x0

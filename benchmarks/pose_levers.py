@@ -18,13 +18,20 @@ settled set may differ within active_set_tolerance, and sigma_h at the rim with 
 - `first-update-loose`: the first augmented-Lagrangian update taken from the loose
   solve that settled the set (`solver.contact.first_update_loose`), one accurate
   solve fewer.
+- `loose-updates`: every augmented-Lagrangian update taken from loose solves until
+  the penetration is met, then one accurate solve
+  (`solver.contact.loose_multiplier_updates`).
 - `P1-set`: started from the set of the same pose solved first with linear
   elements on the same mesh, the penalty alone (nested iteration; the contact
   rows are the same quadrature points).
 - `prolongators-step-before`: GAMG's prolongators of the same pose on the shape
   one growth step earlier, the coarse operators formed anew (reuse across
   sub-steps); `prolongators-other-pose`: those of another pose on this shape
-  (reuse across the poses of a sub-step, whose distal rudiment is turned).
+  (reuse across the poses of a sub-step, whose distal rudiment is turned);
+  `prolongators-other-pose-turned`: those, their distal rudiment's rows turned into
+  this pose (P' = R P, R the pose's rotation on each distal node's block): the
+  rudiment's stiffness in its own frame is the same in every pose, so P'^T K P' is
+  the other pose's coarse operator exactly.
 
 Cases (CASES) are those of benchmarks/pose_floor.py, whose grown shapes it makes
 in `--work` and reuses. Numbers go to benchmarks/results/pose-levers.json and .md.
@@ -47,10 +54,12 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import models  # noqa: E402
 from benchmarks.pose_floor import CASES as FLOOR_CASES  # noqa: E402
 from benchmarks.pose_floor import run_cases, shape  # noqa: E402
+from models.layout import pose_motion  # noqa: E402
 from models.tags import Body  # noqa: E402
 from solvers import linear  # noqa: E402
 from solvers.contact import ContactSolver  # noqa: E402
 from solvers.joint_pose import CONTACT_PAIRS, FAR_END, FIXED, RUDIMENTS, into_pose  # noqa: E402
+from solvers.prolongators import turned  # noqa: E402
 from solvers.warm_start import ContactState, gathered  # noqa: E402
 
 # (pose_floor case, the other pose whose prolongators are tried)
@@ -60,9 +69,11 @@ VARIANTS = (
     "settled-set",
     "settled-state",
     "first-update-loose",
+    "loose-updates",
     "P1-set",
     "prolongators-step-before",
     "prolongators-other-pose",
+    "prolongators-other-pose-turned",
 )
 
 
@@ -117,40 +128,9 @@ def prolongators_of(posed: Posed, pose: str) -> list[PETSc.Mat]:
     load = posed.config.loading.indentation_mm * direction
     open_set = np.zeros(solver.pairs.gap0.shape, dtype=bool)
     solver.solve_fixed_set(load, open_set, np.zeros(len(open_set)))
-    pc = solver.ksp.getPC()
-    kept = [pc.getMGInterpolation(level) for level in range(1, pc.getMGLevels())]  # our refs
+    kept = linear.hierarchy(solver.ksp)
     solver.destroy()
     return kept
-
-
-# GAMG's level smoothing (solvers/linear.py), on a multigrid whose prolongators are given;
-# the coarse level, about 1000 equations, factorised on every rank.
-_MULTIGRID = {
-    "ksp_type": "cg",
-    "pc_type": "mg",
-    "pc_mg_galerkin": "both",
-    **linear.LEVEL_SMOOTHING,
-    "mg_coarse_ksp_type": "preonly",
-    "mg_coarse_pc_type": "redundant",
-    "mg_coarse_redundant_pc_type": "lu",
-}
-
-
-def with_prolongators(solver: ContactSolver, prolongators: list[PETSc.Mat], rtol: float) -> None:
-    """Give `solver` CG on a multigrid of the given prolongators, GAMG's smoothing and
-    Galerkin coarse operators: the aggregation is the only part not formed anew."""
-    linear.destroy(solver.ksp)
-    ksp = PETSc.KSP().create(solver.comm)
-    linear.set_options(ksp, "levers_", dict(_MULTIGRID, ksp_rtol=rtol, ksp_max_it=2000))
-    ksp.setOperators(solver.K)
-    pc = ksp.getPC()
-    pc.setType("mg")
-    pc.setMGLevels(len(prolongators) + 1)
-    for level, P in enumerate(prolongators, start=1):
-        pc.setMGInterpolation(level, P)
-    ksp.setFromOptions()
-    ksp.setInitialGuessNonzero(True)
-    solver.ksp = ksp
 
 
 def _start(state: ContactState, multipliers: bool) -> ContactState:
@@ -165,7 +145,6 @@ def measure(name: str, work: pathlib.Path, comm: MPI.Comm) -> dict:
     case = next(c for c in FLOOR_CASES if c.name == name)
     config, jm = shape(case, work, comm)
     posed = Posed(config, jm)
-    rtol = config.solver.linear.rtol
     results, reference = [], None
     # A first cold solve compiles the forms and warms the caches; it is not timed.
     warm_up, direction = posed.solver(case.pose)
@@ -180,6 +159,8 @@ def measure(name: str, work: pathlib.Path, comm: MPI.Comm) -> dict:
             )
         elif variant == "first-update-loose":
             changes = {"first_update_loose": True}
+        elif variant == "loose-updates":
+            changes = {"loose_multiplier_updates": True}
         elif variant == "P1-set":
             nested = time.perf_counter()
             linear_solver, direction = posed.solver(
@@ -196,12 +177,19 @@ def measure(name: str, work: pathlib.Path, comm: MPI.Comm) -> dict:
             before = dataclasses.replace(case, after_step=case.after_step - 1)
             earlier = Posed(config, jm, geometry_of(jm, shape(before, work, comm)[1]))
             prolongators = prolongators_of(earlier, case.pose)
-        elif variant == "prolongators-other-pose":
+        elif variant.startswith("prolongators-other-pose"):
             prolongators = prolongators_of(posed, CASES[name])
         started = time.perf_counter()
         solver, direction = posed.solver(case.pose, **changes)
+        if variant == "prolongators-other-pose-turned":
+            other = config.joint_at(CASES[name])
+            R = pose_motion(other, config.joint_at(case.pose))[0]
+            finest = prolongators.pop()
+            bs = solver.V.dofmap.index_map_bs
+            prolongators.append(turned(finest, solver.loaded_body_blocks, bs, R))
+            finest.destroy()
         if prolongators is not None:
-            with_prolongators(solver, prolongators, rtol)
+            solver.use_prolongators(prolongators)
             for P in prolongators:
                 P.destroy()
         result = posed.press(solver, direction, warm)

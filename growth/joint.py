@@ -40,6 +40,7 @@ from models.tags import RUDIMENTS
 from solvers.contact import ActiveSetError
 from solvers.joint_pose import Loading, PoseError, PoseSolvers, load_pose
 from solvers.linear import KrylovError
+from solvers.prolongators import SharedProlongators
 from solvers.warm_start import ContactState
 
 
@@ -206,8 +207,9 @@ class GrowingJoint:
         label = f"{self.where} predictor" if self.evaluations else self.where
         run, law = self.run, self.run.growth.law
         poses = {}
-        for name in self.phase.poses:
-            try:
+        shared = SharedProlongators() if run.solver.contact.share_prolongators else None
+        try:
+            for name in self.phase.poses:
                 poses[name] = load_pose(
                     self.jm,
                     run.joint,
@@ -216,11 +218,15 @@ class GrowingJoint:
                     run.solver,
                     f"{label} pose {name}",
                     self.warm.get(name),
+                    shared=shared,
                 )
-            except (PoseError, ActiveSetError, KrylovError) as error:
-                # Raised on every rank alike (the solvers' tests are on reduced values): the
-                # run can stop cleanly, with the steps already written kept.
-                raise GrowthError(str(error)) from error
+        except (PoseError, ActiveSetError, KrylovError) as error:
+            # Raised on every rank alike (the solvers' tests are on reduced values): the
+            # run can stop cleanly, with the steps already written kept.
+            raise GrowthError(str(error)) from error
+        finally:
+            if shared is not None:
+                shared.destroy()
         cd = density_field(self.jm, self.frames0, run.growth.density)
         W = cd.function_space
         sigmas = []

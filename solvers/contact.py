@@ -32,9 +32,10 @@ of surfaces, or on rollers (one component held), and displaced on one.
 The active-set iterations come in two phases. First the penalty alone, with
 loose linear solves (unsettled_rtol) warm-started from each other: these only
 move the set, mostly shedding a ring of rim facets per iteration after the
-first set overshoots. Once the set has settled, solves are accurate and the
-multiplier updates start. The multipliers thus never see a loose solve's
-error. A set of points follows the path: a preconditioner that moves the loose
+first set overshoots. Once the set has settled the multiplier updates start,
+by default still on loose solves (loose_multiplier_updates) until the
+penetration is met, and an accurate solve ends; otherwise on accurate solves
+alone. A set of points follows the path: a preconditioner that moves the loose
 solves differently (another smoother; GAMG on another number of ranks) may
 settle on a neighbouring set, within active_set_tolerance (docs/contact-solver.md
 gives the measured spread); a set of facets settles on the one state of its
@@ -68,6 +69,10 @@ from solvers.warm_start import ContactState
 
 # Gaps below this fraction of the load's size count as closed in the first active set.
 _TOUCHING = 1e-9
+# Multiplier updates from loose solves count as stalled where one leaves the penetration
+# above this fraction of the last one's: what is left is taken to be the loose solves' own
+# error, which a bound tighter than it (tests/test_contact.py) would wait on for ever.
+_STALLED = 0.5
 
 
 class ActiveSetError(RuntimeError):
@@ -105,8 +110,11 @@ class ContactParameters:
     aggregate_bodies_apart: bool = True
     # Update the augmented-Lagrangian multipliers from the loose solves too, once the set
     # has settled, and solve accurately once they meet penetration_rtol (then checked as
-    # every solve is): fewer accurate solves, but multipliers that follow the loose path.
-    loose_multiplier_updates: bool = False
+    # every solve is): one accurate solve where there were three. On the set of facets the
+    # state of given multipliers is unique, so the loose path does not move where the solve
+    # ends: a 3D pose's sigma_h 0.01 % of its peak from the accurate updates', in 0.8 of
+    # their time (docs/pose-speed.md). On the set of points it moved the set's path.
+    loose_multiplier_updates: bool = True
     # Take the first augmented-Lagrangian update from the loose solve that settled the set
     # (its penalty pressures), then solve accurately: one accurate solve fewer than from
     # zero multipliers. The multipliers' fixed point is the same; their start, and the
@@ -134,6 +142,12 @@ class ContactParameters:
     # from its state on the set of points (ContactResult.on_points). A zone within one facet
     # let a coarse sphere pass 57 % into a block.
     max_point_penetration: float = 0.25
+    # The poses of one shape solve on the multigrid prolongators the first of them formed,
+    # turned with the distal rudiment into each pose (solvers/prolongators.py; where GAMG
+    # aggregates the bodies apart): the aggregation is formed once a shape, not once a
+    # pose. Read by the caller that solves the poses (growth/joint.py); False forms them
+    # in every pose.
+    share_prolongators: bool = True
 
     def __post_init__(self):
         positive("penalty_factor", self.penalty_factor)
@@ -150,6 +164,7 @@ class ContactParameters:
         flag("loose_multiplier_updates", self.loose_multiplier_updates)
         flag("first_update_loose", self.first_update_loose)
         flag("warm_start", self.warm_start)
+        flag("share_prolongators", self.share_prolongators)
         choice("active_set", self.active_set, ("points", "facets"))
         number("max_point_penetration", self.max_point_penetration, 0.0, 1.0, low_open=True)
         # A set of points settles where it started: warm, it follows the last solve's set.
@@ -326,6 +341,7 @@ class ContactSolver:
         self.K.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
         self.nullspace, self._modes = rigid_body_modes(self.V)
         self.K.setNearNullSpace(self.nullspace)
+        self.linear_parameters = linear_parameters
         self.ksp = linear.create_ksp(self.comm, self.K, linear_parameters, self.V)
         self._aggregate_apart = parameters.aggregate_bodies_apart and self._bodies_share_a_rank(
             cell_tags, materials
@@ -338,6 +354,27 @@ class ContactSolver:
         self._loaded_body_dofs = self._dofs_of_body_with(cell_tags, loaded_tag)
         self._idle_rows = self._rows_without_material(cell_tags, materials)
         self.setup_times = {"pairing_s": t1 - t0, "elastic_assembly_s": time.perf_counter() - t1}
+
+    @property
+    def loaded_body_blocks(self) -> np.ndarray:
+        """Local indices of the owned node blocks of the loaded body (bodies)."""
+        return self._loaded_body_dofs[self._loaded_body_dofs < self.V.dofmap.index_map.size_local]
+
+    def use_prolongators(self, prolongators: list[PETSc.Mat]) -> None:
+        """Solve on a multigrid of these prolongators (coarsest first; the solver keeps
+        its own references) instead of the linear solver's own aggregation: those of
+        another pose of the same shape (solvers/prolongators.py). Before the first solve."""
+        linear.destroy(self.ksp)
+        self.ksp = linear.create_ksp(
+            self.comm, self.K, self.linear_parameters, self.V, prolongators
+        )
+        self._aggregate_apart = False  # the prolongators' aggregation is formed already
+
+    def prolongators(self) -> list[PETSc.Mat] | None:
+        """The prolongators GAMG formed from the operator without the contact coupling
+        (aggregate_bodies_apart), coarsest first, as new references the caller destroys;
+        None where the aggregation saw the coupling, or none was formed yet."""
+        return linear.hierarchy(self.ksp) if self._prolongators_kept else None
 
     def destroy(self) -> None:
         """Free the PETSc objects and the solver's options now. Dropping the solver is
@@ -564,6 +601,7 @@ class ContactSolver:
         tight = self.ksp.getTolerances()[0]
         rtol = max(tight, p.unsettled_rtol)
         krylov, t_assemble, t_solve, passes = [], 0.0, 0.0, []
+        loose_penetration = np.inf
         try:
             for iteration in range(1, p.max_active_set_iterations + 1):
                 stop_point(self.comm)  # a stop asked for drops the pose here
@@ -648,16 +686,18 @@ class ContactSolver:
                     updating = p.loose_multiplier_updates and set_settled and not settled
                     seeding = p.first_update_loose and set_settled and not updating
                     if not updating and not seeding:
-                        # Loose solves move the set; by default the multipliers are updated
-                        # from accurate solves alone, so that they carry none of the loose
-                        # solves' errors (which differ with the preconditioner, and so with
-                        # the number of ranks). With loose_multiplier_updates they follow the
-                        # loose solves until the penetration is met, and an accurate solve
-                        # ends the solve, checked as any other.
+                        # Loose solves move the set. With loose_multiplier_updates the
+                        # multipliers then follow the loose solves until the penetration is
+                        # met, and an accurate solve ends the solve, checked as any other;
+                        # without, they are updated from accurate solves alone.
                         rtol = tight if set_settled else rtol
                         active = new_active
                         continue
-                    if seeding:
+                    # A bound tighter than the loose solves' error is never met on them:
+                    # their updates stall, and the accurate ones take over.
+                    stalled = updating and penetration > _STALLED * loose_penetration
+                    loose_penetration = penetration if updating else loose_penetration
+                    if seeding or stalled:
                         rtol = tight
                 elif settled:
                     break

@@ -35,6 +35,7 @@ from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS, SURFACES_OF
 from solvers.contact import ContactParameters, ContactSolver
 from solvers.linear import LinearSolverParameters
 from solvers.loading import bring_into_contact
+from solvers.prolongators import SharedProlongators
 from solvers.warm_start import ContactState, gathered
 
 
@@ -167,6 +168,7 @@ def load_pose(
     label: str,
     warm: ContactState | None = None,
     floor: bool = False,
+    shared: SharedProlongators | None = None,
 ) -> Pose:
     """Solve the contact problem of one pose; the mesh is left as it was.
 
@@ -183,6 +185,10 @@ def load_pose(
         floor: also time the pose's floor, once solved: one elastic solve of its final
             operator (settled set and multipliers) from u = 0 with its preconditioner
             set up afresh, what any pose costs at least (benchmarks/pose_floor.py).
+        shared: the multigrid prolongators of the poses of this shape: the first pose
+            that forms them keeps them there, the others solve on them turned into
+            their pose (solvers/prolongators.py); not with a capsule, which is meshed
+            anew in every pose. None: every pose forms its own.
 
     Returns:
         What the pose gave.
@@ -215,7 +221,15 @@ def load_pose(
             parameters=solver_parameters.contact,
             linear_parameters=solver_parameters.linear,
         )
+        shares = shared is not None and capsule is None
+        rotation = pose_motion(joint, posed)[0]
         try:
+            if shares and not shared.empty:
+                bs = solver.V.dofmap.index_map_bs
+                prolongators = shared.for_pose(rotation, solver.loaded_body_blocks, bs)
+                solver.use_prolongators(prolongators)
+                for P in prolongators:
+                    P.destroy()
             # The capsule touches the rudiments from the start: the indentation is
             # measured from the rudiments' own touch, pair 0.
             result = solver.solve_past_touch(
@@ -225,6 +239,8 @@ def load_pose(
                 pairs=(0,),
                 warm=warm if capsule is None else None,
             )
+            if shares and shared.empty:
+                shared.keep(solver.prolongators(), rotation)
             rudiment_pair = solver.pairs.pair == 0
             floor_timings = {}
             if floor:

@@ -81,6 +81,20 @@ _DEFAULTS = {
     "mumps": {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},
 }
 
+# A multigrid on prolongators given by the caller (GAMG's of a related operator,
+# solvers/prolongators.py): GAMG's level smoothing and Galerkin coarse operators, so
+# that only the aggregation is not formed anew; the coarse level, about a thousand
+# equations, factorised on every rank.
+_GIVEN_PROLONGATORS = {
+    "ksp_type": "cg",
+    "pc_type": "mg",
+    "pc_mg_galerkin": "both",
+    **LEVEL_SMOOTHING,
+    "mg_coarse_ksp_type": "preonly",
+    "mg_coarse_pc_type": "redundant",
+    "mg_coarse_redundant_pc_type": "lu",
+}
+
 
 # PETSc (3.20 on) takes the dot products of one vector with several (VecMDot: the
 # null-space projections, GMRES's orthogonalisation) and their combination (VecMAXPY)
@@ -201,6 +215,7 @@ def create_ksp(
     A: PETSc.Mat,
     parameters: LinearSolverParameters = LinearSolverParameters(),
     space: dolfinx.fem.FunctionSpace | None = None,
+    prolongators: list[PETSc.Mat] | None = None,
 ) -> PETSc.KSP:
     """A KSP on operator A (which carries the near-nullspace), with options of its own
     (see the module docstring).
@@ -212,17 +227,26 @@ def create_ksp(
             parameters.options_prefix win over them.
         space: A's vector Lagrange function space: "pmg" interpolates from its linear
             counterpart, "auto" chooses by its dimension and degree.
+        prolongators: if given, in place of the method: CG on a multigrid of these
+            prolongators, coarsest first (`hierarchy`), with GAMG's smoothing and
+            Galerkin coarse operators. The KSP keeps its own references.
 
     Returns:
         The KSP; free it with destroy().
     """
-    method = _resolve(parameters.method, space)
-    defaults = dict(_DEFAULTS[method])
+    method = "given" if prolongators else _resolve(parameters.method, space)
+    defaults = dict(_GIVEN_PROLONGATORS if prolongators else _DEFAULTS[method])
     defaults.update(ksp_rtol=parameters.rtol, ksp_max_it=parameters.max_iterations)
     defaults.update(parameters.extra_options)
     ksp = PETSc.KSP().create(comm)
     set_options(ksp, parameters.options_prefix, defaults)
     ksp.setOperators(A)
+    if prolongators:
+        pc = ksp.getPC()
+        pc.setType("mg")
+        pc.setMGLevels(len(prolongators) + 1)
+        for level, P in enumerate(prolongators, start=1):
+            pc.setMGInterpolation(level, P)
     if method == "pmg":
         try:
             _two_levels(ksp.getPC(), space)
@@ -281,6 +305,16 @@ def keep_prolongators(ksp: PETSc.KSP) -> bool:
         options.delValue(key)
     ksp.setUp()
     return True
+
+
+def hierarchy(ksp: PETSc.KSP) -> list[PETSc.Mat] | None:
+    """The prolongators of ksp's GAMG hierarchy, coarsest first, once set up (new
+    references: they outlive the KSP, and the caller destroys them); None for another
+    preconditioner or one not set up."""
+    pc = ksp.getPC()
+    if pc.getType() != PETSc.PC.Type.GAMG or pc.getMGLevels() < 2:
+        return None
+    return [pc.getMGInterpolation(level) for level in range(1, pc.getMGLevels())]
 
 
 def set_up_afresh(ksp: PETSc.KSP) -> None:

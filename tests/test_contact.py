@@ -283,7 +283,8 @@ def test_multipliers_from_loose_solves_end_at_the_accurate_state(comm, option):
     tight = solver.ksp.getTolerances()[0]
     states = []
     for loose in (False, True):
-        solver.parameters = ContactParameters(**{option: loose})
+        # Against the path of accurate updates alone (loose_multiplier_updates off).
+        solver.parameters = ContactParameters(**{"loose_multiplier_updates": False, option: loose})
         passes = []
 
         def rtol_of_the_pass(*_):

@@ -1,12 +1,13 @@
 """benchmarks/pose_levers.py measures a pose on prolongators of another shape or pose
-by its own multigrid of them: on the pose's own prolongators that multigrid must
+by the contact solver's multigrid of given prolongators (ContactSolver.use_prolongators,
+which a run's shared poses use): on the pose's own prolongators that multigrid must
 solve the pose as the shipped GAMG does, or the variants would measure the
 replica, not the prolongators' origin. And its table gives each variant's share of
 the cold time."""
 
 import pytest
 
-from benchmarks.pose_levers import Posed, markdown, prolongators_of, with_prolongators
+from benchmarks.pose_levers import Posed, markdown, prolongators_of
 from runs.zones import initial_mesh
 from tests.test_capsule import configuration
 
@@ -19,7 +20,7 @@ def test_a_pose_on_its_own_prolongators_solves_as_cold(comm):
     solver.destroy()
     prolongators = prolongators_of(posed, "45")
     solver, direction = posed.solver("45")
-    with_prolongators(solver, prolongators, config.solver.linear.rtol)
+    solver.use_prolongators(prolongators)
     for P in prolongators:
         P.destroy()
     replica = posed.press(solver, direction)

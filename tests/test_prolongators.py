@@ -1,0 +1,97 @@
+"""The poses of one shape share their multigrid prolongators (solvers/prolongators.py).
+
+The sharing rests on an identity: a rigid turn R of the distal rudiment turns its
+stiffness into R K R^T on each of its nodes, so the prolongator turned on those
+nodes' rows, P' = R P, gives the first pose's coarse operator, P'^T K' P' = P^T K P.
+That is checked on the elastic operators of two poses of a coarse 3D hinge, with
+the unturned prolongator as the control that must fail it. Then a pose solved on
+another pose's turned prolongators must end where its own solve does.
+"""
+
+import numpy as np
+import pytest
+
+import models
+from models.layout import pose_motion
+from models.tags import Body
+from runs.zones import initial_mesh
+from solvers import linear
+from solvers.contact import ContactSolver
+from solvers.joint_pose import CONTACT_PAIRS, FAR_END, FIXED, RUDIMENTS, into_pose, load_pose
+from solvers.prolongators import SharedProlongators, turned
+from tests.test_capsule import configuration
+
+
+def _solver(config, jm, x0, pose):
+    """A contact solver of the rudiments in `pose`, and its load direction."""
+    jm.mesh.geometry.x[:] = x0
+    direction = into_pose(jm, config.joint, config.joint_at(pose), pose)
+    solver = ContactSolver(
+        jm.mesh,
+        jm.cell_tags,
+        jm.facet_tags,
+        {b: models.CARTILAGE for b in RUDIMENTS},
+        CONTACT_PAIRS[:1],
+        FIXED[:1],
+        FAR_END[Body.DISTAL],
+        parameters=config.solver.contact,
+        linear_parameters=config.solver.linear,
+    )
+    return solver, direction
+
+
+def test_a_turned_prolongator_gives_the_first_poses_coarse_operator(comm):
+    config = configuration(capsule=False, dim=3)
+    jm = initial_mesh(config, comm)
+    x0 = jm.mesh.geometry.x.copy()
+    first, direction = _solver(config, jm, x0, "45")
+    # Any GAMG hierarchy of the first pose's operator will do: the identity is linear algebra.
+    load = config.loading.indentation_mm * direction
+    open_set = np.zeros(first.pairs.gap0.shape, dtype=bool)
+    first.solve_fixed_set(load, open_set, np.zeros(len(open_set)))
+    *_, P = linear.hierarchy(first.ksp)
+    C_first = first.A.ptap(P)
+    other, _ = _solver(config, jm, x0, "90")
+    R = pose_motion(config.joint_at("45"), config.joint_at("90"))[0]
+    P_turned = turned(P, other.loaded_body_blocks, other.V.dofmap.index_map_bs, R)
+    scale = C_first.norm()
+    for prolongator, close in ((P_turned, True), (P, False)):
+        difference = other.A.ptap(prolongator)
+        difference.axpy(-1.0, C_first)
+        apart = difference.norm() / scale
+        print(f"\ncoarse operators apart ({'turned' if close else 'unturned'}): {apart:.2e}")
+        assert (apart < 1e-10) == close
+        difference.destroy()
+    for obj in (P, P_turned, C_first):
+        obj.destroy()
+    first.destroy()
+    other.destroy()
+    jm.mesh.geometry.x[:] = x0
+
+
+def test_a_pose_on_another_poses_prolongators_ends_where_its_own_solve_does(comm):
+    config = configuration(capsule=False, dim=3)
+    jm = initial_mesh(config, comm)
+    args = (jm, config.joint)
+    own = load_pose(*args, config.joint_at("90"), config.loading, config.solver, "90")
+    shared = SharedProlongators()
+    load_pose(*args, config.joint_at("45"), config.loading, config.solver, "45", shared=shared)
+    # The first pose keeps its prolongators where GAMG aggregated the bodies apart, which
+    # it does where some rank owns cells of both rudiments.
+    probe, _ = _solver(config, jm, jm.mesh.geometry.x.copy(), "45")
+    aggregated_apart = probe._aggregate_apart
+    probe.destroy()
+    assert shared.empty != aggregated_apart
+    if shared.empty:
+        return
+    on_shared = load_pose(
+        *args, config.joint_at("90"), config.loading, config.solver, "90", shared=shared
+    )
+    shared.destroy()
+    print(f"\nKrylov: own {own.krylov_iterations}, on the 45 pose's {on_shared.krylov_iterations}")
+    tolerance = config.solver.contact.penetration_rtol
+    assert on_shared.active_set_iterations == own.active_set_iterations
+    assert on_shared.krylov_iterations == pytest.approx(own.krylov_iterations, rel=0.15)
+    assert on_shared.force_mN == pytest.approx(own.force_mN, rel=tolerance)
+    peak = np.max(np.abs(own.sigma_h))
+    assert np.max(np.abs(on_shared.sigma_h - own.sigma_h)) < 1e-4 * peak

@@ -51,14 +51,12 @@ from petsc4py import PETSc
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-import models  # noqa: E402
 from benchmarks.pose_floor import CASES as FLOOR_CASES  # noqa: E402
 from benchmarks.pose_floor import run_cases, shape  # noqa: E402
 from models.layout import pose_motion  # noqa: E402
-from models.tags import Body  # noqa: E402
 from solvers import linear  # noqa: E402
 from solvers.contact import ContactSolver  # noqa: E402
-from solvers.joint_pose import CONTACT_PAIRS, FAR_END, FIXED, RUDIMENTS, into_pose  # noqa: E402
+from solvers.joint_pose import into_pose, pose_solver  # noqa: E402
 from solvers.prolongators import turned  # noqa: E402
 from solvers.warm_start import ContactState, gathered  # noqa: E402
 
@@ -91,18 +89,7 @@ class Posed:
         jm.mesh.geometry.x[:] = self.x0
         direction = into_pose(jm, config.joint, config.joint_at(pose), pose)
         parameters = dataclasses.replace(config.solver.contact, **changes)
-        solver = ContactSolver(
-            jm.mesh,
-            jm.cell_tags,
-            jm.facet_tags,
-            {b: models.CARTILAGE for b in RUDIMENTS},
-            CONTACT_PAIRS[:1],
-            FIXED[:1],
-            FAR_END[Body.DISTAL],
-            parameters=parameters,
-            linear_parameters=config.solver.linear,
-        )
-        return solver, direction
+        return pose_solver(jm, parameters, config.solver.linear), direction
 
     def press(self, solver, direction, warm=None):
         return solver.solve_past_touch(

@@ -159,6 +159,38 @@ def into_pose(
     return direction
 
 
+def pose_solver(
+    jm: models.JointMesh,
+    contact: ContactParameters,
+    linear: LinearSolverParameters,
+    capsule: bool = False,
+) -> ContactSolver:
+    """The contact solver of a joint's mesh as it stands (in its pose): the rudiments'
+    pair, and with `capsule` the capsule's (jm then being the capsule's mesh about them).
+
+    Args:
+        jm: the mesh, in the pose.
+        contact: the contact solver's parameters.
+        linear: its linear solver's.
+        capsule: whether the capsule takes part.
+
+    Returns:
+        The solver; call destroy() when done.
+    """
+    bodies = slice(None) if capsule else slice(1)
+    return ContactSolver(
+        jm.mesh,
+        jm.cell_tags,
+        jm.facet_tags,
+        {b: models.CAPSULE_TISSUE if b == Body.CAPSULE else models.CARTILAGE for b in BODIES},
+        CONTACT_PAIRS[bodies],
+        FIXED[bodies],
+        FAR_END[Body.DISTAL],
+        parameters=contact,
+        linear_parameters=linear,
+    )
+
+
 def load_pose(
     jm: models.JointMesh,
     joint: models.Joint,
@@ -210,16 +242,8 @@ def load_pose(
             capsule = capsule_about(jm, posed, direction)
         meshed_at = time.perf_counter()
         solved = capsule.jm if capsule is not None else jm
-        solver = ContactSolver(
-            solved.mesh,
-            solved.cell_tags,
-            solved.facet_tags,
-            {b: models.CAPSULE_TISSUE if b == Body.CAPSULE else models.CARTILAGE for b in BODIES},
-            CONTACT_PAIRS[: 1 if capsule is None else None],
-            FIXED[: 1 if capsule is None else None],
-            FAR_END[Body.DISTAL],
-            parameters=solver_parameters.contact,
-            linear_parameters=solver_parameters.linear,
+        solver = pose_solver(
+            solved, solver_parameters.contact, solver_parameters.linear, capsule is not None
         )
         shares = shared is not None and capsule is None
         rotation = pose_motion(joint, posed)[0]

@@ -11,13 +11,10 @@ another pose's turned prolongators must end where its own solve does.
 import numpy as np
 import pytest
 
-import models
 from models.layout import pose_motion
-from models.tags import Body
 from runs.zones import initial_mesh
 from solvers import linear
-from solvers.contact import ContactSolver
-from solvers.joint_pose import CONTACT_PAIRS, FAR_END, FIXED, RUDIMENTS, into_pose, load_pose
+from solvers.joint_pose import into_pose, load_pose, pose_solver
 from solvers.prolongators import SharedProlongators, turned
 from tests.test_capsule import configuration
 
@@ -26,17 +23,7 @@ def _solver(config, jm, x0, pose):
     """A contact solver of the rudiments in `pose`, and its load direction."""
     jm.mesh.geometry.x[:] = x0
     direction = into_pose(jm, config.joint, config.joint_at(pose), pose)
-    solver = ContactSolver(
-        jm.mesh,
-        jm.cell_tags,
-        jm.facet_tags,
-        {b: models.CARTILAGE for b in RUDIMENTS},
-        CONTACT_PAIRS[:1],
-        FIXED[:1],
-        FAR_END[Body.DISTAL],
-        parameters=config.solver.contact,
-        linear_parameters=config.solver.linear,
-    )
+    solver = pose_solver(jm, config.solver.contact, config.solver.linear)
     return solver, direction
 
 

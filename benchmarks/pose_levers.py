@@ -18,9 +18,12 @@ settled set may differ within active_set_tolerance, and sigma_h at the rim with 
 - `first-update-loose`: the first augmented-Lagrangian update taken from the loose
   solve that settled the set (`solver.contact.first_update_loose`), one accurate
   solve fewer.
-- `loose-updates`: every augmented-Lagrangian update taken from loose solves until
-  the penetration is met, then one accurate solve
-  (`solver.contact.loose_multiplier_updates`).
+- `accurate-updates`: every augmented-Lagrangian update taken from an accurate
+  solve (`solver.contact.loose_multiplier_updates = false`; the default takes them
+  from loose solves until the penetration is met, then solves accurately once).
+- `whole-coarse-operators`: each set-up forms the Galerkin products of the whole
+  operator (`solver.contact.elastic_coarse_operators = false`; the default adds the
+  coupling's alone to the elastic operator's, kept from the aggregation).
 - `P1-set`: started from the set of the same pose solved first with linear
   elements on the same mesh, the penalty alone (nested iteration; the contact
   rows are the same quadrature points).
@@ -31,7 +34,9 @@ settled set may differ within active_set_tolerance, and sigma_h at the rim with 
   `prolongators-other-pose-turned`: those, their distal rudiment's rows turned into
   this pose (P' = R P, R the pose's rotation on each distal node's block): the
   rudiment's stiffness in its own frame is the same in every pose, so P'^T K P' is
-  the other pose's coarse operator exactly.
+  the other pose's coarse operator exactly, and with them its elastic coarse
+  operators (what a run's later poses of a shape solve on). The two unturned
+  variants form the Galerkin products of the whole operator.
 
 Cases (CASES) are those of benchmarks/pose_floor.py, whose grown shapes it makes
 in `--work` and reuses. Numbers go to benchmarks/results/pose-levers.json and .md.
@@ -47,7 +52,6 @@ import time
 
 import numpy as np
 from mpi4py import MPI
-from petsc4py import PETSc
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
@@ -57,7 +61,7 @@ from models.layout import pose_motion  # noqa: E402
 from solvers import linear  # noqa: E402
 from solvers.contact import ContactSolver  # noqa: E402
 from solvers.joint_pose import into_pose, pose_solver  # noqa: E402
-from solvers.prolongators import turned  # noqa: E402
+from solvers.prolongators import Hierarchy  # noqa: E402
 from solvers.warm_start import ContactState, gathered  # noqa: E402
 
 # (pose_floor case, the other pose whose prolongators are tried)
@@ -67,7 +71,8 @@ VARIANTS = (
     "settled-set",
     "settled-state",
     "first-update-loose",
-    "loose-updates",
+    "accurate-updates",
+    "whole-coarse-operators",
     "P1-set",
     "prolongators-step-before",
     "prolongators-other-pose",
@@ -108,14 +113,15 @@ def geometry_of(jm, other) -> np.ndarray:
     return x[order[np.searchsorted(ids[order], mine)]]
 
 
-def prolongators_of(posed: Posed, pose: str) -> list[PETSc.Mat]:
-    """GAMG's prolongators of `pose` on `posed`'s shape, as a pose sets them up (the
-    operator without contact, Dirichlet rows clamped)."""
+def hierarchy_of(posed: Posed, pose: str) -> Hierarchy:
+    """The multigrid hierarchy of `pose` on `posed`'s shape, as a pose forms it (the
+    operator without contact, Dirichlet rows clamped): its prolongators and coarse
+    operators; the caller destroys it."""
     solver, direction = posed.solver(pose)
     load = posed.config.loading.indentation_mm * direction
     open_set = np.zeros(solver.pairs.gap0.shape, dtype=bool)
     solver.solve_fixed_set(load, open_set, np.zeros(len(open_set)))
-    kept = linear.hierarchy(solver.ksp)
+    kept = Hierarchy(linear.hierarchy(solver.ksp), linear.coarse_operators(solver.ksp))
     solver.destroy()
     return kept
 
@@ -146,8 +152,10 @@ def measure(name: str, work: pathlib.Path, comm: MPI.Comm) -> dict:
             )
         elif variant == "first-update-loose":
             changes = {"first_update_loose": True}
-        elif variant == "loose-updates":
-            changes = {"loose_multiplier_updates": True}
+        elif variant == "accurate-updates":
+            changes = {"loose_multiplier_updates": False}
+        elif variant == "whole-coarse-operators":
+            changes = {"elastic_coarse_operators": False}
         elif variant == "P1-set":
             nested = time.perf_counter()
             linear_solver, direction = posed.solver(
@@ -157,28 +165,32 @@ def measure(name: str, work: pathlib.Path, comm: MPI.Comm) -> dict:
             linear_solver.destroy()
             warm, changes = _start(state, False), {"warm_start": True}
             nested_s = time.perf_counter() - nested
-        prolongators = None
+        hierarchy = None
         if variant == "prolongators-step-before":
             # The shape one step earlier on this mesh's nodes: a run keeps one mesh,
             # and with it one distribution of the dofs, from sub-step to sub-step.
             before = dataclasses.replace(case, after_step=case.after_step - 1)
             earlier = Posed(config, jm, geometry_of(jm, shape(before, work, comm)[1]))
-            prolongators = prolongators_of(earlier, case.pose)
+            hierarchy = hierarchy_of(earlier, case.pose)
         elif variant.startswith("prolongators-other-pose"):
-            prolongators = prolongators_of(posed, CASES[name])
+            hierarchy = hierarchy_of(posed, CASES[name])
+        if variant in ("prolongators-step-before", "prolongators-other-pose"):
+            # Another operator's elastic coarse operators would not be this one's.
+            for E in hierarchy.elastic or []:
+                E.destroy()
+            hierarchy.elastic = None
         started = time.perf_counter()
         solver, direction = posed.solver(case.pose, **changes)
         if variant == "prolongators-other-pose-turned":
             other = config.joint_at(CASES[name])
             R = pose_motion(other, config.joint_at(case.pose))[0]
-            finest = prolongators.pop()
             bs = solver.V.dofmap.index_map_bs
-            prolongators.append(turned(finest, solver.loaded_body_blocks, bs, R))
-            finest.destroy()
-        if prolongators is not None:
-            solver.use_prolongators(prolongators)
-            for P in prolongators:
-                P.destroy()
+            turned = hierarchy.turned(solver.loaded_body_blocks, bs, R)
+            hierarchy.destroy()
+            hierarchy = turned
+        if hierarchy is not None:
+            solver.use_hierarchy(hierarchy)
+            hierarchy.destroy()
         result = posed.press(solver, direction, warm)
         solved = time.perf_counter()
         n_owned = result.sigma_h.function_space.dofmap.index_map.size_local

@@ -40,7 +40,7 @@ from models.tags import RUDIMENTS
 from solvers.contact import ActiveSetError
 from solvers.joint_pose import Loading, PoseError, PoseSolvers, load_pose
 from solvers.linear import KrylovError
-from solvers.prolongators import SharedProlongators
+from solvers.prolongators import SharedHierarchy
 from solvers.warm_start import ContactState
 
 
@@ -207,7 +207,7 @@ class GrowingJoint:
         label = f"{self.where} predictor" if self.evaluations else self.where
         run, law = self.run, self.run.growth.law
         poses = {}
-        shared = SharedProlongators() if run.solver.contact.share_prolongators else None
+        shared = SharedHierarchy() if run.solver.contact.share_prolongators else None
         try:
             for name in self.phase.poses:
                 poses[name] = load_pose(

@@ -64,6 +64,7 @@ from models.parallel import owned, owned_tags, stop_point
 from models.validation import check, choice, flag, is_whole, number, positive, whole
 from solvers import linear, pairing, warm_start
 from solvers.elasticity import Elasticity, dirichlet, displacement_space, rigid_body_modes
+from solvers.prolongators import Hierarchy
 from solvers.stress import HydrostaticStress
 from solvers.warm_start import ContactState
 
@@ -148,6 +149,12 @@ class ContactParameters:
     # pose. Read by the caller that solves the poses (growth/joint.py); False forms them
     # in every pose.
     share_prolongators: bool = True
+    # Where the hierarchy is formed without the coupling (aggregate_bodies_apart, or
+    # shared), form the coarse operators as the elastic operator's, kept from the
+    # aggregation, plus the Galerkin products of the contact coupling alone
+    # (solvers/prolongators.py): the same operators to round-off, for a fraction of the
+    # products. False: every set-up forms P^T A P of the whole operator.
+    elastic_coarse_operators: bool = True
 
     def __post_init__(self):
         positive("penalty_factor", self.penalty_factor)
@@ -165,6 +172,7 @@ class ContactParameters:
         flag("first_update_loose", self.first_update_loose)
         flag("warm_start", self.warm_start)
         flag("share_prolongators", self.share_prolongators)
+        flag("elastic_coarse_operators", self.elastic_coarse_operators)
         choice("active_set", self.active_set, ("points", "facets"))
         number("max_point_penetration", self.max_point_penetration, 0.0, 1.0, low_open=True)
         # A set of points settles where it started: warm, it follows the last solve's set.
@@ -257,6 +265,25 @@ def _add_outer(A, dofs, N, scale, chunk=256):
         )
 
 
+def _outer_matrix(comm, sizes, dofs, N, scale):
+    """The AIJ matrix of sizes `sizes` that is the sum of `_add_outer`'s blocks, with
+    their sparsity alone."""
+    pattern = PETSc.Mat().create(comm)
+    pattern.setSizes(sizes)
+    pattern.setType(PETSc.Mat.Type.PREALLOCATOR)
+    pattern.setUp()
+    _add_outer(pattern, dofs, np.zeros(dofs.shape), np.zeros(len(dofs)))
+    pattern.assemble()
+    C = PETSc.Mat().create(comm)
+    C.setSizes(sizes)
+    C.setType(PETSc.Mat.Type.AIJ)
+    pattern.preallocatorPreallocate(C, fill=True)
+    pattern.destroy()
+    _add_outer(C, dofs, N, scale)
+    C.assemble()
+    return C
+
+
 def _tags(key: str, tags) -> tuple[int, ...]:
     """One tag or several, as a tuple of ints; anything else is refused naming `key`."""
     many = tags if isinstance(tags, (tuple, list)) else (tags,)
@@ -346,7 +373,7 @@ class ContactSolver:
         self._aggregate_apart = parameters.aggregate_bodies_apart and self._bodies_share_a_rank(
             cell_tags, materials
         )
-        self._prolongators_kept = False
+        self._hierarchy: Hierarchy | None = None  # formed apart here, or given
         self.b = self.K.createVecLeft()
         self._gap_scatter, self._gap_index = self._scatter_for(self.pairs.dofs)
         self._dof_keys, self._dofs_named = None, False  # named by solve() for a warm start
@@ -360,21 +387,26 @@ class ContactSolver:
         """Local indices of the owned node blocks of the loaded body (bodies)."""
         return self._loaded_body_dofs[self._loaded_body_dofs < self.V.dofmap.index_map.size_local]
 
-    def use_prolongators(self, prolongators: list[PETSc.Mat]) -> None:
-        """Solve on a multigrid of these prolongators (coarsest first; the solver keeps
-        its own references) instead of the linear solver's own aggregation: those of
-        another pose of the same shape (solvers/prolongators.py). Before the first solve."""
+    def use_hierarchy(self, hierarchy: Hierarchy) -> None:
+        """Solve on this multigrid hierarchy (the solver keeps a copy) instead of forming
+        one: that of another pose of the same shape, turned into this one
+        (solvers/prolongators.py). Before the first solve."""
+        self._hierarchy = hierarchy.copy()
+        self._aggregate_apart = False  # the hierarchy's aggregation is formed already
+        if hierarchy.elastic is None:
+            self._new_ksp(self._hierarchy.prolongators)
+
+    def hierarchy(self) -> Hierarchy | None:
+        """A copy of the hierarchy this solver formed from the operator without the contact
+        coupling (aggregate_bodies_apart) or was given, the caller's to destroy; None where
+        the aggregation saw the coupling, or none was formed yet."""
+        return None if self._hierarchy is None else self._hierarchy.copy()
+
+    def _new_ksp(self, prolongators=None, coarse_operators=None):
         linear.destroy(self.ksp)
         self.ksp = linear.create_ksp(
-            self.comm, self.K, self.linear_parameters, self.V, prolongators
+            self.comm, self.K, self.linear_parameters, self.V, prolongators, coarse_operators
         )
-        self._aggregate_apart = False  # the prolongators' aggregation is formed already
-
-    def prolongators(self) -> list[PETSc.Mat] | None:
-        """The prolongators GAMG formed from the operator without the contact coupling
-        (aggregate_bodies_apart), coarsest first, as new references the caller destroys;
-        None where the aggregation saw the coupling, or none was formed yet."""
-        return linear.hierarchy(self.ksp) if self._prolongators_kept else None
 
     def destroy(self) -> None:
         """Free the PETSc objects and the solver's options now. Dropping the solver is
@@ -383,6 +415,8 @@ class ContactSolver:
         linear.destroy(self.ksp)
         for obj in (self.K, self.K0, self.A, self.b, self.nullspace, *self._gap_scatter):
             obj.destroy()
+        if self._hierarchy is not None:
+            self._hierarchy.destroy()
         self.stress.destroy()
 
     def _check_surfaces(self, contact_pairs):
@@ -420,21 +454,12 @@ class ContactSolver:
 
     def _with_coupling_pattern(self, A):
         """A copy of A whose sparsity also holds every candidate pair's coupling block."""
-        pattern = PETSc.Mat().create(self.comm)
-        pattern.setSizes(A.getSizes())
-        pattern.setType(PETSc.Mat.Type.PREALLOCATOR)
-        pattern.setUp()
         dofs = self.pairs.dofs
-        _add_outer(pattern, dofs, np.zeros(dofs.shape), np.zeros(len(dofs)))
-        pattern.assemble()
-        coupling = PETSc.Mat().create(self.comm)
-        coupling.setSizes(A.getSizes())
-        coupling.setType(PETSc.Mat.Type.AIJ)
-        pattern.preallocatorPreallocate(coupling, fill=True)
-        coupling.assemble()
+        coupling = _outer_matrix(
+            self.comm, A.getSizes(), dofs, np.zeros(dofs.shape), np.zeros(len(dofs))
+        )
         K0 = A.duplicate(copy=True)
         K0.axpy(1.0, coupling, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
-        pattern.destroy()
         coupling.destroy()
         return K0
 
@@ -454,11 +479,29 @@ class ContactSolver:
         fresh start); each set-up then only forms the coarse operators, which hold it.
         Where every rank owns one body, aggregates cannot cross the interface, so the
         extra set-up is skipped (docs/contact-solver.md says what it saves)."""
-        if self._aggregate_apart and not self._prolongators_kept:
+        if self._aggregate_apart and self._hierarchy is None:
             self._assemble(np.zeros_like(active), np.zeros(len(self.pairs.penalty)))
             self._apply_dirichlet(bcs)
-            self._prolongators_kept = linear.keep_prolongators(self.ksp)
+            if linear.keep_prolongators(self.ksp):
+                split = self.parameters.elastic_coarse_operators
+                self._hierarchy = Hierarchy(
+                    linear.hierarchy(self.ksp), linear.coarse_operators(self.ksp) if split else None
+                )
+        if self._hierarchy is not None and self._hierarchy.elastic is not None:
+            coupling = self._coupling(active, bcs)
+            operators = self._hierarchy.coarse_operators(coupling)
+            self._new_ksp(self._hierarchy.prolongators, operators)
+            for M in (coupling, *operators):
+                M.destroy()
         self.ksp.getPC().setReusePreconditioner(False)
+
+    def _coupling(self, active, bcs):
+        """The contact coupling alone (the penalty of the set `active`), held at the
+        Dirichlet rows and columns as zero, in a matrix of its own sparsity."""
+        dofs, N, scale = self._pressed(active)
+        C = _outer_matrix(self.comm, self.K.getSizes(), dofs, N, scale)
+        C.zeroRowsColumns(self._held_rows(bcs), 0.0)
+        return C
 
     def _dofs_of_body_with(self, cell_tags, facet_tag):
         """Block dofs of the bodies (cell tags) that own the facets tagged facet_tag."""
@@ -510,32 +553,44 @@ class ContactSolver:
         )
         return self.pairs.gaps(u)
 
+    def _pressed(self, active):
+        """The coupling's terms of the set `active`: the pressed facets' dofs, their
+        constraint rows N and penalty scales (area * penalty)."""
+        P = self.pairs
+        W, _, N = P.restricted(active)
+        pressed = np.flatnonzero(W > 0)
+        scale = P.weights.sum(axis=1) * P.penalty
+        return P.dofs[pressed], N[pressed], scale[pressed]
+
     def _assemble(self, active, multiplier):
         P = self.pairs
         W, G0, N = P.restricted(active)
-        area = P.weights.sum(axis=1)
         self.K0.copy(self.K, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
-        scale = area * P.penalty
-        pressed = np.flatnonzero(W > 0)
-        _add_outer(self.K, P.dofs[pressed], N[pressed], scale[pressed])
+        _add_outer(self.K, *self._pressed(active))
         self.K.assemble()
         self.b.set(0.0)
+        pressed = np.flatnonzero(W > 0)
+        area = P.weights.sum(axis=1)
         load = (area * (multiplier - P.penalty * G0))[pressed, None] * N[pressed]
         self.b.setValues(P.dofs[pressed].ravel(), load.ravel(), addv=PETSc.InsertMode.ADD)
         self.b.assemble()
+
+    def _held_rows(self, bcs):
+        """Owned global rows held by the Dirichlet conditions `bcs`, and those of bodies
+        without material."""
+        imap, bs = self.V.dofmap.index_map, self.V.dofmap.index_map_bs
+        held = [self._idle_rows]
+        for bc in bcs:
+            dofs = self._owned(bc)
+            held.append(bs * imap.local_to_global(dofs // bs) + dofs % bs)
+        return np.unique(np.concatenate(held)).astype(PETSc.IntType)
 
     def _apply_dirichlet(self, bcs):
         """Clamp rows and columns of K at the Dirichlet dofs, lifting the load into b."""
         x = fem.Function(self.V)
         for bc in bcs:
             bc.set(x.x.array)
-        imap, bs = self.V.dofmap.index_map, self.V.dofmap.index_map_bs
-        held = [self._idle_rows]
-        for bc in bcs:
-            dofs = self._owned(bc)
-            held.append(bs * imap.local_to_global(dofs // bs) + dofs % bs)
-        rows = np.unique(np.concatenate(held)).astype(PETSc.IntType)
-        self.K.zeroRowsColumns(rows, 1.0, x.x.petsc_vec, self.b)
+        self.K.zeroRowsColumns(self._held_rows(bcs), 1.0, x.x.petsc_vec, self.b)
 
     def solve(
         self,
@@ -617,6 +672,7 @@ class ContactSolver:
                         # penalty rows (a capsule's), this operator's may lie above it and the
                         # preconditioner turn indefinite. Set it up on this operator, once.
                         self._prepare_preconditioner(bcs, active)
+                        self.ksp.setTolerances(rtol=rtol)  # a new KSP, on a split hierarchy
                         its, dt_assemble, dt_solve = self._linear_solve(bcs, active, multiplier)
                 except linear.KrylovError as error:
                     raise linear.KrylovError(
@@ -846,8 +902,11 @@ class ContactSolver:
         """The linear elastic solve of the system with a given active set, from u = 0 and a fresh
         preconditioner: what one elastic solve of this mesh costs (benchmarks)."""
         self.u.x.array[:] = 0.0
+        if self._aggregate_apart and self._hierarchy is not None:  # formed here: anew
+            self._hierarchy.destroy()
+            self._hierarchy = None
+            self._new_ksp()
         linear.set_up_afresh(self.ksp)
-        self._prolongators_kept = False
         bcs = self._conditions(load_displacement_mm)
         self._prepare_preconditioner(bcs, active)
         return self._linear_solve(bcs, active, multiplier)

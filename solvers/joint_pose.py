@@ -35,7 +35,7 @@ from models.tags import FAR_END, PROXIMAL_CONTACT, RUDIMENTS, SURFACES_OF
 from solvers.contact import ContactParameters, ContactSolver
 from solvers.linear import LinearSolverParameters
 from solvers.loading import bring_into_contact
-from solvers.prolongators import SharedProlongators
+from solvers.prolongators import SharedHierarchy
 from solvers.warm_start import ContactState, gathered
 
 
@@ -200,7 +200,7 @@ def load_pose(
     label: str,
     warm: ContactState | None = None,
     floor: bool = False,
-    shared: SharedProlongators | None = None,
+    shared: SharedHierarchy | None = None,
 ) -> Pose:
     """Solve the contact problem of one pose; the mesh is left as it was.
 
@@ -217,8 +217,8 @@ def load_pose(
         floor: also time the pose's floor, once solved: one elastic solve of its final
             operator (settled set and multipliers) from u = 0 with its preconditioner
             set up afresh, what any pose costs at least (benchmarks/pose_floor.py).
-        shared: the multigrid prolongators of the poses of this shape: the first pose
-            that forms them keeps them there, the others solve on them turned into
+        shared: the multigrid hierarchy of the poses of this shape: the first pose
+            that forms one keeps it there, the others solve on it turned into
             their pose (solvers/prolongators.py); not with a capsule, which is meshed
             anew in every pose. None: every pose forms its own.
 
@@ -250,10 +250,9 @@ def load_pose(
         try:
             if shares and not shared.empty:
                 bs = solver.V.dofmap.index_map_bs
-                prolongators = shared.for_pose(rotation, solver.loaded_body_blocks, bs)
-                solver.use_prolongators(prolongators)
-                for P in prolongators:
-                    P.destroy()
+                hierarchy = shared.for_pose(rotation, solver.loaded_body_blocks, bs)
+                solver.use_hierarchy(hierarchy)
+                hierarchy.destroy()
             # The capsule touches the rudiments from the start: the indentation is
             # measured from the rudiments' own touch, pair 0.
             result = solver.solve_past_touch(
@@ -264,7 +263,7 @@ def load_pose(
                 warm=warm if capsule is None else None,
             )
             if shares and shared.empty:
-                shared.keep(solver.prolongators(), rotation)
+                shared.keep(solver.hierarchy(), rotation)
             rudiment_pair = solver.pairs.pair == 0
             floor_timings = {}
             if floor:

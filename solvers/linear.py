@@ -216,6 +216,7 @@ def create_ksp(
     parameters: LinearSolverParameters = LinearSolverParameters(),
     space: dolfinx.fem.FunctionSpace | None = None,
     prolongators: list[PETSc.Mat] | None = None,
+    coarse_operators: list[PETSc.Mat] | None = None,
 ) -> PETSc.KSP:
     """A KSP on operator A (which carries the near-nullspace), with options of its own
     (see the module docstring).
@@ -230,12 +231,24 @@ def create_ksp(
         prolongators: if given, in place of the method: CG on a multigrid of these
             prolongators, coarsest first (`hierarchy`), with GAMG's smoothing and
             Galerkin coarse operators. The KSP keeps its own references.
+        coarse_operators: with `prolongators`, the operators of the levels below the
+            finest, coarsest first, one a prolongator, in place of the Galerkin
+            products PETSc would form (PCMG's galerkin "none"); the caller forms them
+            (solvers/prolongators.py). The KSP keeps its own references.
 
     Returns:
         The KSP; free it with destroy().
     """
     method = "given" if prolongators else _resolve(parameters.method, space)
     defaults = dict(_GIVEN_PROLONGATORS if prolongators else _DEFAULTS[method])
+    if coarse_operators is not None:
+        check(
+            "coarse_operators",
+            len(coarse_operators),
+            prolongators is not None and len(coarse_operators) == len(prolongators),
+            "one operator a prolongator",
+        )
+        defaults["pc_mg_galerkin"] = "none"
     defaults.update(ksp_rtol=parameters.rtol, ksp_max_it=parameters.max_iterations)
     defaults.update(parameters.extra_options)
     ksp = PETSc.KSP().create(comm)
@@ -247,6 +260,8 @@ def create_ksp(
         pc.setMGLevels(len(prolongators) + 1)
         for level, P in enumerate(prolongators, start=1):
             pc.setMGInterpolation(level, P)
+        for level, A in enumerate(coarse_operators or []):
+            (pc.getMGSmoother(level) if level else pc.getMGCoarseSolve()).setOperators(A)
     if method == "pmg":
         try:
             _two_levels(ksp.getPC(), space)
@@ -307,14 +322,31 @@ def keep_prolongators(ksp: PETSc.KSP) -> bool:
     return True
 
 
-def hierarchy(ksp: PETSc.KSP) -> list[PETSc.Mat] | None:
-    """The prolongators of ksp's GAMG hierarchy, coarsest first, once set up (new
-    references: they outlive the KSP, and the caller destroys them); None for another
-    preconditioner or one not set up."""
+def _multigrid(ksp: PETSc.KSP) -> PETSc.PC | None:
     pc = ksp.getPC()
-    if pc.getType() != PETSc.PC.Type.GAMG or pc.getMGLevels() < 2:
+    is_multigrid = pc.getType() in (PETSc.PC.Type.GAMG, PETSc.PC.Type.MG)
+    return pc if is_multigrid and pc.getMGLevels() >= 2 else None
+
+
+def hierarchy(ksp: PETSc.KSP) -> list[PETSc.Mat] | None:
+    """The prolongators of ksp's multigrid (GAMG's, or a PCMG's), coarsest first, once set
+    up (new references: they outlive the KSP, and the caller destroys them); None for
+    another preconditioner or one not set up."""
+    pc = _multigrid(ksp)
+    if pc is None:
         return None
     return [pc.getMGInterpolation(level) for level in range(1, pc.getMGLevels())]
+
+
+def coarse_operators(ksp: PETSc.KSP) -> list[PETSc.Mat] | None:
+    """The operators of the levels below the finest of ksp's multigrid, coarsest first,
+    as its last set-up formed them: copies, which the caller destroys (GAMG writes its
+    next set-up's into the matrices themselves). None as for `hierarchy`."""
+    pc = _multigrid(ksp)
+    if pc is None:
+        return None
+    levels = [pc.getMGCoarseSolve()] + [pc.getMGSmoother(k) for k in range(1, pc.getMGLevels() - 1)]
+    return [level.getOperators()[0].duplicate(copy=True) for level in levels]
 
 
 def set_up_afresh(ksp: PETSc.KSP) -> None:

@@ -1,4 +1,5 @@
-"""GAMG's aggregation shared by the poses of one shape.
+"""GAMG's hierarchy shared by the poses of one shape, its coarse operators split into
+the elastic part, kept, and the contact coupling's.
 
 A 3D pose's preconditioner is smoothed-aggregation multigrid whose prolongators
 are formed from the operator without the contact coupling (solvers/contact.py,
@@ -12,11 +13,20 @@ P' = R P (R on those nodes' rows of the finest prolongator)
     P'^T (R K R^T) P' = P^T K P,
 
 the first pose's coarse operators exactly. So the first pose of a shape keeps its
-prolongators and the others turn them; each pose still forms its own Galerkin
-coarse operators, which hold its own contact coupling.
+prolongators and the others turn them.
+
+The coarse operators are formed with the contact coupling C, which changes from
+pose to pose. But they are linear in the operator: P^T (K + C) P = P^T K P + P^T C P,
+and the elastic part is the same in every pose of a shape (the identity above). GAMG
+forms it with the aggregates (it aggregates K alone); a set-up then forms only P^T C
+P, whose rows are the few contact dofs', down the levels, and adds it to the kept
+P^T K P. On a ball and socket pose the Galerkin products of the whole operator were
+most of the set-up's time (docs/pose-speed.md).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from petsc4py import PETSc
@@ -56,36 +66,82 @@ def turned(P: PETSc.Mat, blocks: np.ndarray, block_size: int, R: np.ndarray) -> 
     return RP
 
 
-class SharedProlongators:
-    """The prolongators of the first pose of a shape that formed them, and that pose's
-    distal rotation; the later poses of the shape take them turned into theirs.
+@dataclass
+class Hierarchy:
+    """A multigrid hierarchy formed from the operator without the contact coupling.
+
+    Attributes:
+        prolongators: coarsest first.
+        elastic: the coarse operators of that operator, P^T K P level by level, coarsest
+            first; None where the set-ups form the Galerkin products of the whole operator.
+    """
+
+    prolongators: list[PETSc.Mat]
+    elastic: list[PETSc.Mat] | None = None
+
+    def coarse_operators(self, coupling: PETSc.Mat) -> list[PETSc.Mat]:
+        """The coarse operators of K + coupling, coarsest first (new matrices, the caller
+        destroys them): the elastic ones plus the Galerkin products of `coupling`."""
+        C, operators = coupling, []
+        for P, E in zip(reversed(self.prolongators), reversed(self.elastic)):
+            coarser = C.ptap(P)
+            if C is not coupling:
+                C.destroy()
+            A = E.duplicate(copy=True)
+            A.axpy(1.0, coarser, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            operators.append(A)
+            C = coarser
+        if C is not coupling:
+            C.destroy()
+        return operators[::-1]
+
+    def copy(self) -> Hierarchy:
+        """A copy of its own (new matrices), for another owner."""
+        elastic = None if self.elastic is None else [E.duplicate(copy=True) for E in self.elastic]
+        return Hierarchy([P.duplicate(copy=True) for P in self.prolongators], elastic)
+
+    def turned(self, blocks: np.ndarray, block_size: int, R: np.ndarray) -> Hierarchy:
+        """A copy for the pose whose distal rudiment (its owned node blocks `blocks`) is
+        turned by R from this hierarchy's pose: only the finest prolongator changes."""
+        copied = self.copy()
+        finest = copied.prolongators[-1]
+        copied.prolongators[-1] = turned(finest, blocks, block_size, R)
+        finest.destroy()
+        return copied
+
+    def destroy(self) -> None:
+        for M in [*self.prolongators, *(self.elastic or [])]:
+            M.destroy()
+
+
+class SharedHierarchy:
+    """The hierarchy of the first pose of a shape that formed one, and that pose's
+    distal rotation; the later poses of the shape take it turned into theirs.
     Call destroy() when the shape's poses are done."""
 
     def __init__(self):
-        self._prolongators: list[PETSc.Mat] | None = None
+        self._hierarchy: Hierarchy | None = None
         self._rotation: np.ndarray | None = None
 
     @property
     def empty(self) -> bool:
-        return self._prolongators is None
+        return self._hierarchy is None
 
-    def keep(self, prolongators: list[PETSc.Mat] | None, rotation: np.ndarray) -> None:
-        """Keep `prolongators` (coarsest first; taken over, not copied), formed in the pose
-        whose distal rudiment is turned by `rotation` from the start pose. None keeps
-        nothing."""
-        if prolongators is not None:
+    def keep(self, hierarchy: Hierarchy | None, rotation: np.ndarray) -> None:
+        """Keep `hierarchy` (taken over, not copied), formed in the pose whose distal
+        rudiment is turned by `rotation` from the start pose. None keeps nothing."""
+        if hierarchy is not None:
             self.destroy()
-            self._prolongators, self._rotation = prolongators, np.asarray(rotation)
+            self._hierarchy, self._rotation = hierarchy, np.asarray(rotation)
 
-    def for_pose(self, rotation: np.ndarray, blocks: np.ndarray, block_size: int) -> list:
-        """The kept prolongators for the pose turned by `rotation` from the start pose
-        (new matrices, the caller destroys them); `blocks`: the distal rudiment's owned
-        node blocks."""
+    def for_pose(self, rotation: np.ndarray, blocks: np.ndarray, block_size: int) -> Hierarchy:
+        """The kept hierarchy for the pose turned by `rotation` from the start pose (new
+        matrices, the caller destroys them); `blocks`: the distal rudiment's owned node
+        blocks."""
         R = np.asarray(rotation) @ self._rotation.T
-        *coarse, finest = self._prolongators
-        return [P.duplicate(copy=True) for P in coarse] + [turned(finest, blocks, block_size, R)]
+        return self._hierarchy.turned(blocks, block_size, R)
 
     def destroy(self) -> None:
-        for P in self._prolongators or []:
-            P.destroy()
-        self._prolongators, self._rotation = None, None
+        if self._hierarchy is not None:
+            self._hierarchy.destroy()
+        self._hierarchy, self._rotation = None, None

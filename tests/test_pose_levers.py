@@ -1,28 +1,33 @@
-"""benchmarks/pose_levers.py measures a pose on prolongators of another shape or pose
-by the contact solver's multigrid of given prolongators (ContactSolver.use_prolongators,
-which a run's shared poses use): on the pose's own prolongators that multigrid must
-solve the pose as the shipped GAMG does, or the variants would measure the
-replica, not the prolongators' origin. And its table gives each variant's share of
+"""benchmarks/pose_levers.py measures a pose on the hierarchy of another shape or pose
+by the contact solver's multigrid of a given hierarchy (ContactSolver.use_hierarchy,
+which a run's shared poses use): on the pose's own hierarchy that multigrid must
+solve the pose as the shipped GAMG does, with the elastic coarse operators kept or
+with PETSc's Galerkin products of the whole operator, or the variants would measure
+the replica, not the hierarchy's origin. And its table gives each variant's share of
 the cold time."""
 
 import pytest
 
-from benchmarks.pose_levers import Posed, markdown, prolongators_of
+from benchmarks.pose_levers import Posed, hierarchy_of, markdown
 from runs.zones import initial_mesh
 from tests.test_capsule import configuration
 
 
-def test_a_pose_on_its_own_prolongators_solves_as_cold(comm):
+@pytest.mark.parametrize("elastic", [True, False], ids=["elastic-kept", "whole-galerkin"])
+def test_a_pose_on_its_own_hierarchy_solves_as_cold(comm, elastic):
     config = configuration(capsule=False, dim=3)
     posed = Posed(config, initial_mesh(config, comm))
     solver, direction = posed.solver("45")
     cold = posed.press(solver, direction)
     solver.destroy()
-    prolongators = prolongators_of(posed, "45")
+    hierarchy = hierarchy_of(posed, "45")
+    if not elastic:
+        for E in hierarchy.elastic:
+            E.destroy()
+        hierarchy.elastic = None
     solver, direction = posed.solver("45")
-    solver.use_prolongators(prolongators)
-    for P in prolongators:
-        P.destroy()
+    solver.use_hierarchy(hierarchy)
+    hierarchy.destroy()
     replica = posed.press(solver, direction)
     solver.destroy()
     print(f"\nKrylov per pass: cold {cold.krylov_iterations}, replica {replica.krylov_iterations}")

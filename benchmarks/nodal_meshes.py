@@ -59,13 +59,15 @@ NODAL = {"growth.stimulus_length_mm": 0.0}
 # The nodal reading draws the contact onto a zone smaller than a facet (its collapse),
 # which only the set of points sees (solvers/contact.py, active_set); the study's
 # records from before the set of facets became the default are on it too, with the
-# multipliers from accurate solves and every pose's own prolongators: on the set of
-# points either choice moves the set's path, so they are held for the study.
+# multipliers from accurate solves, every pose's own prolongators and the Galerkin
+# products of the whole operator: on the set of points any of these choices moves the
+# set's path (the last by round-off alone), so they are held for the study.
 NODAL_CONTACT = {
     "active_set": "points",
     "warm_start": False,
     "loose_multiplier_updates": False,
     "share_prolongators": False,
+    "elastic_coarse_operators": False,
 }
 FULL_STEPS = 10  # on the two coarser levels
 FINE_MIN_STEPS = 4

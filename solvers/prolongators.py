@@ -66,6 +66,23 @@ def turned(P: PETSc.Mat, blocks: np.ndarray, block_size: int, R: np.ndarray) -> 
     return RP
 
 
+def _galerkin(C: PETSc.Mat, P: PETSc.Mat) -> PETSc.Mat:
+    """P^T C P, formed on the rows C has alone: the coupling's are the contact dofs', a
+    few thousand of the finest level's hundreds of thousands, and PETSc's product of the
+    whole P would cost as much as a product of the whole operator."""
+    ai, _, _ = C.getValuesCSR()
+    rows = C.getOwnershipRange()[0] + np.flatnonzero(np.diff(ai))
+    comm = C.getComm()
+    held = PETSc.IS().createGeneral(rows.astype(PETSc.IntType), comm=comm)
+    lo, hi = P.getOwnershipRangeColumn()
+    columns = PETSc.IS().createStride(hi - lo, lo, 1, comm=comm)
+    P_held, C_held = P.createSubMatrix(held, columns), C.createSubMatrix(held, held)
+    product = C_held.ptap(P_held)
+    for obj in (held, columns, P_held, C_held):
+        obj.destroy()
+    return product
+
+
 @dataclass
 class Hierarchy:
     """A multigrid hierarchy formed from the operator without the contact coupling.
@@ -84,7 +101,7 @@ class Hierarchy:
         destroys them): the elastic ones plus the Galerkin products of `coupling`."""
         C, operators = coupling, []
         for P, E in zip(reversed(self.prolongators), reversed(self.elastic)):
-            coarser = C.ptap(P)
+            coarser = _galerkin(C, P)
             if C is not coupling:
                 C.destroy()
             A = E.duplicate(copy=True)

@@ -190,7 +190,6 @@ def measure(name: str, work: pathlib.Path, comm: MPI.Comm) -> dict:
             hierarchy = turned
         if hierarchy is not None:
             solver.use_hierarchy(hierarchy)
-            hierarchy.destroy()
         result = posed.press(solver, direction, warm)
         solved = time.perf_counter()
         n_owned = result.sigma_h.function_space.dofmap.index_map.size_local

@@ -388,10 +388,10 @@ class ContactSolver:
         return self._loaded_body_dofs[self._loaded_body_dofs < self.V.dofmap.index_map.size_local]
 
     def use_hierarchy(self, hierarchy: Hierarchy) -> None:
-        """Solve on this multigrid hierarchy (the solver keeps a copy) instead of forming
-        one: that of another pose of the same shape, turned into this one
-        (solvers/prolongators.py). Before the first solve."""
-        self._hierarchy = hierarchy.copy()
+        """Solve on this multigrid hierarchy (taken over, not copied: the solver destroys
+        it) instead of forming one: that of another pose of the same shape, turned into
+        this one (solvers/prolongators.py). Before the first solve."""
+        self._hierarchy = hierarchy
         self._aggregate_apart = False  # the hierarchy's aggregation is formed already
         if hierarchy.elastic is None:
             self._new_ksp(self._hierarchy.prolongators)
@@ -498,7 +498,8 @@ class ContactSolver:
     def _coupling(self, active, bcs):
         """The contact coupling alone (the penalty of the set `active`), held at the
         Dirichlet rows and columns as zero, in a matrix of its own sparsity."""
-        dofs, N, scale = self._pressed(active)
+        W, _, N = self.pairs.restricted(active)
+        dofs, N, scale = self._pressed(W, N)
         C = _outer_matrix(self.comm, self.K.getSizes(), dofs, N, scale)
         C.zeroRowsColumns(self._held_rows(bcs), 0.0)
         return C
@@ -553,11 +554,10 @@ class ContactSolver:
         )
         return self.pairs.gaps(u)
 
-    def _pressed(self, active):
-        """The coupling's terms of the set `active`: the pressed facets' dofs, their
-        constraint rows N and penalty scales (area * penalty)."""
+    def _pressed(self, W, N):
+        """The coupling's terms of a set (its `pairs.restricted` W and N): the pressed
+        facets' dofs, their constraint rows N and penalty scales (area * penalty)."""
         P = self.pairs
-        W, _, N = P.restricted(active)
         pressed = np.flatnonzero(W > 0)
         scale = P.weights.sum(axis=1) * P.penalty
         return P.dofs[pressed], N[pressed], scale[pressed]
@@ -566,7 +566,7 @@ class ContactSolver:
         P = self.pairs
         W, G0, N = P.restricted(active)
         self.K0.copy(self.K, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
-        _add_outer(self.K, *self._pressed(active))
+        _add_outer(self.K, *self._pressed(W, N))
         self.K.assemble()
         self.b.set(0.0)
         pressed = np.flatnonzero(W > 0)

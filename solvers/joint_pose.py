@@ -252,7 +252,6 @@ def load_pose(
                 bs = solver.V.dofmap.index_map_bs
                 hierarchy = shared.for_pose(rotation, solver.loaded_body_blocks, bs)
                 solver.use_hierarchy(hierarchy)
-                hierarchy.destroy()
             # The capsule touches the rudiments from the start: the indentation is
             # measured from the rudiments' own touch, pair 0.
             result = solver.solve_past_touch(

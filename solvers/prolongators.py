@@ -120,11 +120,10 @@ class Hierarchy:
     def turned(self, blocks: np.ndarray, block_size: int, R: np.ndarray) -> Hierarchy:
         """A copy for the pose whose distal rudiment (its owned node blocks `blocks`) is
         turned by R from this hierarchy's pose: only the finest prolongator changes."""
-        copied = self.copy()
-        finest = copied.prolongators[-1]
-        copied.prolongators[-1] = turned(finest, blocks, block_size, R)
-        finest.destroy()
-        return copied
+        *coarse, finest = self.prolongators
+        elastic = None if self.elastic is None else [E.duplicate(copy=True) for E in self.elastic]
+        prolongators = [P.duplicate(copy=True) for P in coarse]
+        return Hierarchy([*prolongators, turned(finest, blocks, block_size, R)], elastic)
 
     def destroy(self) -> None:
         for M in [*self.prolongators, *(self.elastic or [])]:

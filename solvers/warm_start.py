@@ -113,6 +113,4 @@ def to_arrays(states: dict[str, ContactState]) -> dict[str, np.ndarray]:
 def from_arrays(arrays: dict[str, np.ndarray]) -> dict[str, ContactState]:
     """The states that `to_arrays` gave, by pose name."""
     names = sorted({key.rsplit("/", 1)[0] for key in arrays})
-    return {
-        name: ContactState(**{f: arrays.get(f"{name}/{f}") for f in _FIELDS}) for name in names
-    }
+    return {name: ContactState(**{f: arrays.get(f"{name}/{f}") for f in _FIELDS}) for name in names}

@@ -27,7 +27,6 @@ def test_a_pose_on_its_own_hierarchy_solves_as_cold(comm, elastic):
         hierarchy.elastic = None
     solver, direction = posed.solver("45")
     solver.use_hierarchy(hierarchy)
-    hierarchy.destroy()
     replica = posed.press(solver, direction)
     solver.destroy()
     print(f"\nKrylov per pass: cold {cold.krylov_iterations}, replica {replica.krylov_iterations}")
